@@ -51,11 +51,14 @@ struct Outcome {
 }
 
 /// `seconds` of blended three-waypoint paths at full speed; the robot's clock is `phase_ns`
-/// after the generator's and skips a cycle every `skip_every` cycles (0: never).
+/// after the generator's and skips a cycle every `skip_every` cycles (0: never); every
+/// `stall_every` generator cycles (0: never) the generator stalls for 150 ms (its set-points
+/// of that time arrive at once afterwards).
 fn simulate(
     config: &RsiComponentConfig,
     phase_ns: u64,
     skip_every: u64,
+    stall_every: u64,
     seconds: u64,
     seed: u64,
 ) -> Outcome {
@@ -103,7 +106,10 @@ fn simulate(
             let s = *generator.update();
             let stamp = g0 + k * PERIOD_NS;
             // Written a latency after its cycle's time (1 %: up to 8 ms late).
-            let visible = stamp + rng.latency(0.01, 8e6);
+            let mut visible = stamp + rng.latency(0.01, 8e6);
+            if stall_every > 0 && k % stall_every < 13 && k > stall_every {
+                visible = visible.max(g0 + (k - k % stall_every) * PERIOD_NS + 150_000_000);
+            }
             in_flight.push((
                 visible,
                 JointSetpoint {
@@ -157,6 +163,7 @@ fn default_evaluation_gives_the_robot_no_violation_at_any_clock_phase() {
             &config,
             (phase_ms * 1e6) as u64,
             skip_every,
+            0,
             120,
             17 + i as u64,
         );
@@ -172,6 +179,21 @@ fn default_evaluation_gives_the_robot_no_violation_at_any_clock_phase() {
             o.tracking as f64 > 0.99 * (120_000.0 / 12.0),
             "{case}: tracked {} cycles",
             o.tracking
+        );
+    }
+}
+
+#[test]
+fn a_stalled_generator_makes_the_driver_brake_within_the_robots_limits() {
+    let config = RsiComponentConfig::default();
+    for (i, phase_ms) in [0.5, 7.0].iter().enumerate() {
+        // The generator stalls for 150 ms every 6 s; the open-loop path follower then goes on
+        // where it was, which the driver refuses (a real generator resynchronises).
+        let o = simulate(&config, (phase_ms * 1e6) as u64, 0, 500, 60, 3 + i as u64);
+        assert_eq!(o.violations, 0, "phase {phase_ms} ms");
+        assert!(
+            o.lost >= 1,
+            "phase {phase_ms} ms: the stall was not noticed"
         );
     }
 }

@@ -25,7 +25,7 @@ use kiste_deployer::rundir::run_dir;
 use kiste_deployer::supervise::{
     RunOptions, Supervisor, domain_for, report_has_failure, stop_requested,
 };
-use kiste_interfaces::{RobotEvent, RobotEventKind, RobotState};
+use kiste_interfaces::{JointSetpoint, RobotEvent, RobotEventKind, RobotState};
 use kiste_realtime::Activity;
 use kiste_realtime::ports::{FrameHeader, Ipc};
 use kiste_realtime::runner::domain_config;
@@ -46,15 +46,14 @@ const FIRST_VIOLATIONS: usize = 20;
 /// cyclictest histogram bins (1 µs each): latencies up to 30 ms are binned.
 const CYCLICTEST_BINS: u64 = 30_000;
 
-const USAGE: &str =
-    "usage: kiste bench loop [--duration D] [--plot FILE.svg] [--config FILE] [--verbose]";
+const USAGE: &str = "usage: kiste bench loop [--duration D] [--plot FILE.svg] [--config FILE] [--trace FILE.csv] [--verbose]";
 
 /// `kiste bench loop`.
 pub fn run(args: &[String]) -> i32 {
     let a = match Args::parse(
         "bench loop",
         args,
-        &["duration", "plot", "config"],
+        &["duration", "plot", "config", "trace"],
         &["verbose"],
     ) {
         Ok(a) => a,
@@ -78,6 +77,7 @@ pub fn run(args: &[String]) -> i32 {
         duration,
         plot: a.value("plot").map(PathBuf::from),
         config: a.value("config").map(PathBuf::from),
+        trace: a.value("trace").map(PathBuf::from),
         verbose: a.flag("verbose"),
     };
     match bench(&options) {
@@ -99,6 +99,7 @@ struct Options {
     duration: Duration,
     plot: Option<PathBuf>,
     config: Option<PathBuf>,
+    trace: Option<PathBuf>,
     verbose: bool,
 }
 
@@ -182,6 +183,34 @@ struct Observer {
     last_robot: Option<RobotState>,
     last_link: Option<RsiLinkStatus>,
     robot_faults_seen: u32,
+    /// `--trace`: every sample seen, as CSV lines, with the driver's state and the set-points.
+    trace: Option<Trace>,
+}
+
+/// The `--trace` file and the extra subscriptions it needs.
+struct Trace {
+    out: std::io::BufWriter<std::fs::File>,
+    driver_state: Option<iceoryx2::port::subscriber::Subscriber<Ipc, RobotState, FrameHeader>>,
+    setpoints: Option<iceoryx2::port::subscriber::Subscriber<Ipc, JointSetpoint, FrameHeader>>,
+}
+
+fn joints(j: &[f64; 6]) -> String {
+    j.iter()
+        .map(|v| format!("{v:.6}"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+fn state_line(source: &str, s: &RobotState) -> String {
+    format!(
+        "{source},{},{},{},{},{},{}\n",
+        s.stamp_ns,
+        s.cycle,
+        s.faults,
+        s.enabled,
+        joints(&s.position),
+        joints(&s.commanded)
+    )
 }
 
 fn subscriber<T: kiste_realtime::Payload>(
@@ -200,7 +229,12 @@ fn subscriber<T: kiste_realtime::Payload>(
 }
 
 impl Observer {
-    fn open(d: &ValidDeployment, name: &str, roles: &Roles) -> Option<Observer> {
+    fn open(
+        d: &ValidDeployment,
+        name: &str,
+        roles: &Roles,
+        trace: Option<&Path>,
+    ) -> Option<Observer> {
         let domain = domain_for(name, &run_dir(name));
         let config = domain_config(&domain).ok()?;
         let node = NodeBuilder::new()
@@ -220,8 +254,28 @@ impl Observer {
         let violations = roles.robot.as_ref().and_then(|r| {
             subscriber::<RobotEvent>(&node, &output_service(d, r, "violations").name)
         });
+        let trace = trace.and_then(|path| {
+            let file = std::fs::File::create(path).ok()?;
+            let mut out = std::io::BufWriter::new(file);
+            use std::io::Write as _;
+            let _ = writeln!(
+                out,
+                "# source,stamp_ns,cycle|state|kind,faults|axis,enabled|value,positions (6),commanded (6)"
+            );
+            Some(Trace {
+                out,
+                driver_state: roles.driver.as_ref().and_then(|r| {
+                    subscriber::<RobotState>(&node, &output_service(d, r, "state").name)
+                }),
+                setpoints: subscriber::<JointSetpoint>(
+                    &node,
+                    &output_service(d, &roles.generator, "setpoint").name,
+                ),
+            })
+        });
         Some(Observer {
             _node: node,
+            trace,
             robot,
             link,
             violations,
@@ -233,22 +287,63 @@ impl Observer {
     }
 
     fn poll(&mut self) {
+        use std::io::Write as _;
         if let Some(sub) = &self.robot {
             while let Ok(Some(s)) = sub.receive() {
                 self.robot_faults_seen |= s.payload().faults;
                 self.last_robot = Some(*s.payload());
+                if let Some(t) = &mut self.trace {
+                    let _ = t.out.write_all(state_line("robot", s.payload()).as_bytes());
+                }
+            }
+        }
+        if let Some(t) = &mut self.trace {
+            if let Some(sub) = &t.driver_state {
+                while let Ok(Some(s)) = sub.receive() {
+                    let _ = t
+                        .out
+                        .write_all(state_line("driver", s.payload()).as_bytes());
+                }
+            }
+            if let Some(sub) = &t.setpoints {
+                while let Ok(Some(s)) = sub.receive() {
+                    let p = s.payload();
+                    let _ = writeln!(
+                        t.out,
+                        "setpoint,{},{},0,0,{},{}",
+                        p.stamp_ns,
+                        p.state,
+                        joints(&p.position),
+                        joints(&p.velocity)
+                    );
+                }
             }
         }
         if let Some(sub) = &self.link {
             while let Ok(Some(s)) = sub.receive() {
                 self.last_link = Some(*s.payload());
+                if let Some(t) = &mut self.trace {
+                    let l = s.payload();
+                    let _ = writeln!(t.out, "link,{},{},,,", l.stamp_ns, l.mode().as_str());
+                }
             }
         }
         if let Some(sub) = &self.violations {
             while let Ok(Some(s)) = sub.receive() {
+                let mode = self.last_link.map_or("unknown", |l| l.mode().as_str());
                 if self.first_violations.len() < FIRST_VIOLATIONS {
-                    let mode = self.last_link.map_or("unknown", |l| l.mode().as_str());
                     self.first_violations.push((*s.payload(), mode));
+                }
+                if let Some(t) = &mut self.trace {
+                    let e = s.payload();
+                    let _ = writeln!(
+                        t.out,
+                        "violation,{},{:?},{},{},{mode}",
+                        e.stamp_ns,
+                        RobotEventKind::from_u32(e.kind),
+                        e.axis,
+                        e.value
+                    );
                 }
             }
         }
@@ -298,7 +393,7 @@ fn bench(options: &Options) -> Result<(Value, bool), String> {
         seconds: options.duration.as_secs_f64().ceil().max(1.0) as u64,
     };
     let cyclic = cyclictest::start(&settings);
-    let mut observer = Observer::open(&d, &name, &roles);
+    let mut observer = Observer::open(&d, &name, &roles, options.trace.as_deref());
     let started = Instant::now();
     let mut supervised = Instant::now();
     while started.elapsed() < options.duration && !stop_requested() {

@@ -131,10 +131,17 @@ pub struct RsiComponentConfig {
     /// is 110 % of the KR 150's.
     #[serde(default = "default_max_velocity")]
     pub max_velocity: Joints,
-    /// Deceleration of the braking ramp after a lost or refused set-point, rad/s² per axis
-    /// (below the robot's acceleration limits).
+    /// Deceleration of the braking ramp after a lost or refused set-point, rad/s² per axis:
+    /// the robot's acceleration limits (default: the KR 150's). A generator that keeps its
+    /// paths inside the joint range at these limits can always be stopped inside the range;
+    /// the ramp brakes up to 5 % harder where that is needed.
     #[serde(default = "default_brake_deceleration")]
     pub brake_deceleration: Joints,
+    /// Jerk of the braking ramp, rad/s³ per axis (default: half the KR 150's, 5 × its
+    /// acceleration limit). The ramp is jerk-limited: a robot servo given an acceleration
+    /// step may ring (the simulated KR 150 does, by ±0.7 rad).
+    #[serde(default = "default_brake_jerk")]
+    pub brake_jerk: Joints,
     /// Largest distance, radians, between the held position and a set-point that resumes
     /// tracking from rest.
     #[serde(default = "default_resume_tolerance")]
@@ -165,7 +172,12 @@ fn default_max_velocity() -> Joints {
     KR150_VELOCITY.map(|v| 1.1 * v)
 }
 fn default_brake_deceleration() -> Joints {
-    [2.0, 2.0, 2.5, 4.0, 4.0, 5.0]
+    // The KR 150 R3100-2's acceleration limits: a stream that respects them can always be
+    // stopped inside the joint range at this deceleration.
+    [3.0, 3.0, 3.5, 6.0, 6.0, 8.0]
+}
+fn default_brake_jerk() -> Joints {
+    default_brake_deceleration().map(|a| 5.0 * a)
 }
 fn default_resume_tolerance() -> f64 {
     2e-4
@@ -190,6 +202,7 @@ impl Default for RsiComponentConfig {
             session_timeout: default_session_timeout(),
             max_velocity: default_max_velocity(),
             brake_deceleration: default_brake_deceleration(),
+            brake_jerk: default_brake_jerk(),
             resume_tolerance: default_resume_tolerance(),
             joint_lower: default_joint_lower(),
             joint_upper: default_joint_upper(),
@@ -236,6 +249,7 @@ impl RsiComponentConfig {
         for (name, values) in [
             ("max_velocity", &self.max_velocity),
             ("brake_deceleration", &self.brake_deceleration),
+            ("brake_jerk", &self.brake_jerk),
         ] {
             for (i, v) in values.iter().enumerate() {
                 if !(v.is_finite() && *v > 0.0) {
@@ -275,6 +289,7 @@ impl RsiComponentConfig {
             cycle: self.cycle,
             max_velocity: self.max_velocity,
             deceleration: self.brake_deceleration,
+            jerk: self.brake_jerk,
             resume_tolerance: self.resume_tolerance,
             lower: self.joint_lower,
             upper: self.joint_upper,

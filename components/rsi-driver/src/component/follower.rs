@@ -7,11 +7,15 @@ use super::RsiComponentConfig;
 use super::shaper::{Feedback, SetpointRing, Shaper, ShaperMode};
 use super::timebase::TimeBase;
 
-/// Set-points further apart than this many cycles are not interpolated between, and the
-/// newest one is not extrapolated further: a longer gap means the generator stopped and
-/// started again (interpolating across it made the robot leave its joint range), while a
-/// `Data` connection skips samples only when the generator catches up after a stall.
+/// Set-points further apart than this many cycles are not interpolated between: a longer gap
+/// means the generator stopped and started again (interpolating across it made the robot
+/// leave its joint range), while a `Data` connection skips samples only when the generator
+/// catches up after a stall.
 pub const MAX_GAP_CYCLES: f64 = 5.0;
+/// The newest set-point is extrapolated at most this many cycles past its stamp; later, the
+/// stream counts as lost and the shaper brakes. (Extrapolating a set-point that accelerates
+/// toward a waypoint near a joint limit for longer left the robot too little room to stop.)
+pub const MAX_AHEAD_CYCLES: f64 = 2.0;
 /// An arrival this far off the estimated schedule restarts it, ns (less than the set-point
 /// history, [`super::shaper::RING_LEN`] cycles).
 pub const SCHEDULE_RESTART_NS: u64 = 300_000_000;
@@ -53,6 +57,7 @@ pub struct SetpointFollower {
     lookahead_ns: i64,
     timeout_ns: u64,
     max_gap_ns: u64,
+    max_ahead_ns: u64,
     previous_ipoc: Option<u64>,
     frames: u32,
 }
@@ -67,6 +72,7 @@ impl SetpointFollower {
             lookahead_ns: (config.lookahead * 1e9).round() as i64,
             timeout_ns: (config.setpoint_timeout * 1e9).round() as u64,
             max_gap_ns: (MAX_GAP_CYCLES * config.cycle * 1e9).round() as u64,
+            max_ahead_ns: (MAX_AHEAD_CYCLES * config.cycle * 1e9).round() as u64,
             previous_ipoc: None,
             frames: 1,
         }
@@ -125,7 +131,8 @@ impl SetpointFollower {
             .latest()
             .is_some_and(|s| arrival_ns.saturating_sub(s.stamp_ns) <= self.timeout_ns);
         let candidate = if fresh {
-            self.ring.position_at(eval_ns, self.max_gap_ns)
+            self.ring
+                .position_at(eval_ns, self.max_gap_ns, self.max_ahead_ns)
         } else {
             None
         };

@@ -125,14 +125,14 @@ impl SetpointRing {
     /// `max_gap_ns` apart, the quintic Hermite interpolation of their positions, velocities
     /// and accelerations (exact for the piecewise-cubic trajectories of a jerk-limited
     /// generator up to a jerk switch inside the interval, where the error is a few µrad);
-    /// up to `max_gap_ns` after the newest one, its Taylor extrapolation
+    /// up to `max_ahead_ns` after the newest one, its Taylor extrapolation
     /// ([`JointSetpoint::position_at`]). Anywhere else — before the oldest, in a gap of the
     /// stream (the generator stopped and started again), too far after the newest — the
     /// stream says nothing: `None`.
-    pub fn position_at(&self, t_ns: u64, max_gap_ns: u64) -> Option<Joints> {
+    pub fn position_at(&self, t_ns: u64, max_gap_ns: u64, max_ahead_ns: u64) -> Option<Joints> {
         let newest = self.latest()?;
         if t_ns >= newest.stamp_ns {
-            return (t_ns - newest.stamp_ns <= max_gap_ns).then(|| newest.position_at(t_ns));
+            return (t_ns - newest.stamp_ns <= max_ahead_ns).then(|| newest.position_at(t_ns));
         }
         let (i, b) = (0..self.len)
             .map(|i| (i, self.get(i)))
@@ -220,6 +220,10 @@ pub struct ShaperLimits {
     pub max_velocity: Joints,
     /// Deceleration of the braking ramp, rad/s² per axis.
     pub deceleration: Joints,
+    /// Jerk of the braking ramp, rad/s³ per axis: the ramp's acceleration changes at most by
+    /// this rate (a robot's servo follows a jerk-limited stop; an acceleration step can make
+    /// one ring).
+    pub jerk: Joints,
     /// Largest distance, radians, between a held position and the first set-point that
     /// resumes tracking (resuming from rest needs a set-point at rest there).
     pub resume_tolerance: f64,
@@ -256,6 +260,7 @@ pub struct ShaperCounters {
 ///     cycle: 0.012,
 ///     max_velocity: [2.0; 6],
 ///     deceleration: [2.0; 6],
+///     jerk: [20.0; 6],
 ///     resume_tolerance: 1e-4,
 ///     lower: [-3.0; 6],
 ///     upper: [3.0; 6],
@@ -280,6 +285,7 @@ pub struct Shaper {
     mode: ShaperMode,
     target: Joints,
     velocity: Joints,
+    acceleration: Joints,
     /// Why the current braking ramp started (a [`robot_faults`] bit).
     brake_reason: u32,
     /// Whether this cycle's set-point was refused.
@@ -301,6 +307,7 @@ impl Shaper {
             mode: ShaperMode::Idle,
             target: [0.0; AXES],
             velocity: [0.0; AXES],
+            acceleration: [0.0; AXES],
             brake_reason: 0,
             refused: false,
             off_target: 0,
@@ -315,6 +322,7 @@ impl Shaper {
         self.mode = ShaperMode::Holding;
         self.target = start;
         self.velocity = [0.0; AXES];
+        self.acceleration = [0.0; AXES];
         self.brake_reason = 0;
         self.refused = false;
         self.off_target = 0;
@@ -391,6 +399,7 @@ impl Shaper {
             (ShaperMode::Yielding, _) => {
                 self.counters.yielding += 1;
                 self.velocity = [0.0; AXES];
+                self.acceleration = [0.0; AXES];
                 if let Some(fb) = feedback {
                     // The robot is where it is: command exactly that until it follows.
                     self.target = fb.actual;
@@ -436,12 +445,14 @@ impl Shaper {
                     self.counters.holding += 1;
                     self.refused = true;
                     self.velocity = [0.0; AXES];
+                    self.acceleration = [0.0; AXES];
                     self.rebase(feedback, at_rest);
                 }
             }
             (ShaperMode::Holding | ShaperMode::Stopped, None) => {
                 self.counters.holding += 1;
                 self.velocity = [0.0; AXES];
+                self.acceleration = [0.0; AXES];
                 self.rebase(feedback, at_rest);
             }
         }
@@ -486,8 +497,10 @@ impl Shaper {
     }
 
     fn follow(&mut self, q: Joints, dt: f64) {
-        for ((v, t), q) in self.velocity.iter_mut().zip(&self.target).zip(&q) {
-            *v = (q - t) / dt;
+        for i in 0..AXES {
+            let v = (q[i] - self.target[i]) / dt;
+            self.acceleration[i] = (v - self.velocity[i]) / dt;
+            self.velocity[i] = v;
         }
         self.target = q;
         self.mode = ShaperMode::Tracking;
@@ -506,27 +519,51 @@ impl Shaper {
         (0..AXES).all(|i| q[i] >= self.limits.lower[i] && q[i] <= self.limits.upper[i])
     }
 
-    /// One step of the ramp: every axis loses `deceleration·dt` of speed — more if that is
-    /// needed to stop before its joint limit — and the target moves by the new velocity, so
-    /// the finite differences the robot sees are exactly the ramp. The target never leaves
-    /// the joint range.
+    /// One step of the ramp, a jerk-limited stop per axis: the acceleration moves toward
+    /// `−deceleration` (up to 5 % more where that is needed to stop before the joint limit)
+    /// at the configured jerk, and back to zero in time for the velocity to reach zero with
+    /// it (the last cycle may end a residual acceleration of about `2·jerk·dt`, and a stream
+    /// lost while already decelerating hard at low speed ends with a step). The target moves
+    /// by the new velocity, so the finite differences the robot sees are exactly the ramp; it
+    /// never leaves the joint range.
     fn brake(&mut self, dt: f64) {
         let mut moving = false;
         for i in 0..AXES {
             let v = self.velocity[i];
+            if v == 0.0 {
+                self.acceleration[i] = 0.0;
+                continue;
+            }
+            let sign = v.signum();
+            let (speed, along) = (v.abs(), self.acceleration[i] * sign);
             let room = if v > 0.0 {
                 self.limits.upper[i] - self.target[i]
             } else {
                 self.target[i] - self.limits.lower[i]
             };
-            let needed = v * v / (2.0 * room.max(1e-9));
-            let deceleration = self.limits.deceleration[i].max(needed);
-            let slower = (v.abs() - deceleration * dt).max(0.0);
-            let v = slower.copysign(v);
-            self.velocity[i] = if slower > 0.0 { v } else { 0.0 };
+            let jerk = self.limits.jerk[i];
+            let configured = self.limits.deceleration[i];
+            // Harder than configured only as far as needed to stop inside the range, and by
+            // at most 5 % (the configured value is meant to be the robot's own limit).
+            let needed = speed * speed / (2.0 * room.max(1e-9));
+            let deceleration = needed.clamp(configured, 1.05 * configured);
+            // The strongest deceleration that can still be released to zero at the jerk
+            // limit by the time the speed is zero (a²/2j = speed), and not more than allowed;
+            // the acceleration moves toward it at most by the jerk limit per second.
+            let ideal = -(2.0 * jerk * speed).sqrt();
+            let wanted = ideal.max(-deceleration);
+            let next = wanted.clamp(along - jerk * dt, along + jerk * dt);
+            let slower = speed + next * dt;
+            if slower <= 0.5 * jerk * dt * dt {
+                self.velocity[i] = 0.0;
+                self.acceleration[i] = 0.0;
+            } else {
+                self.velocity[i] = slower * sign;
+                self.acceleration[i] = next * sign;
+                moving = true;
+            }
             self.target[i] = (self.target[i] + self.velocity[i] * dt)
                 .clamp(self.limits.lower[i], self.limits.upper[i]);
-            moving |= slower > 0.0;
         }
         if !moving {
             self.mode = ShaperMode::Stopped;
@@ -547,6 +584,7 @@ mod tests {
             cycle: 0.012,
             max_velocity: [2.0; AXES],
             deceleration: [2.0, 2.0, 2.0, 4.0, 4.0, 4.0],
+            jerk: [20.0; AXES],
             resume_tolerance: 1e-4,
             lower: [-3.0; AXES],
             upper: [3.0; AXES],
@@ -566,7 +604,7 @@ mod tests {
     #[test]
     fn ring_picks_the_set_point_holding_at_a_time() {
         let mut r = SetpointRing::new();
-        assert!(r.position_at(5, u64::MAX).is_none());
+        assert!(r.position_at(5, u64::MAX, u64::MAX).is_none());
         for k in 0..40u64 {
             r.push(sp(1_000 + k * 12_000_000, k as f64, 0.0));
         }
@@ -583,7 +621,9 @@ mod tests {
         assert_eq!(r.len(), 1);
         // Taylor evaluation past the newest stamp
         r.push(sp(1_000_000_000, 0.5, 2.0));
-        let p = r.position_at(1_006_000_000, 12_000_000).unwrap();
+        let p = r
+            .position_at(1_006_000_000, 12_000_000, 12_000_000)
+            .unwrap();
         assert!((p[0] - 0.512).abs() < 1e-12);
     }
 
@@ -613,7 +653,7 @@ mod tests {
             let t_ns = base + step * 1_000_000;
             assert!(r.brackets(t_ns) || step == 36);
             let expected = quintic(step as f64 * 1e-3).0;
-            let got = r.position_at(t_ns, 12_000_000).unwrap()[0];
+            let got = r.position_at(t_ns, 12_000_000, 12_000_000).unwrap()[0];
             assert!(
                 (got - expected).abs() < 1e-12,
                 "t {step} ms: {got} vs {expected}"
@@ -621,19 +661,27 @@ mod tests {
         }
         assert!(!r.brackets(base + 40_000_000) && !r.brackets(base - 1));
         // before the oldest: nothing; after the newest: its Taylor extrapolation, not too far
-        assert!(r.position_at(base - 5, 12_000_000).is_none());
+        assert!(r.position_at(base - 5, 12_000_000, 12_000_000).is_none());
         let (p, v, a) = quintic(0.036);
         let dt = 0.004;
-        let got = r.position_at(base + 40_000_000, 12_000_000).unwrap()[0];
+        let got = r
+            .position_at(base + 40_000_000, 12_000_000, 12_000_000)
+            .unwrap()[0];
         assert!((got - (p + v * dt + 0.5 * a * dt * dt)).abs() < 1e-12);
-        assert!(r.position_at(base + 49_000_000, 12_000_000).is_none());
+        assert!(
+            r.position_at(base + 49_000_000, 12_000_000, 12_000_000)
+                .is_none()
+        );
         // a gap in the stream is not interpolated across
         let (p, v, a) = quintic(0.5);
         let mut late = sp(base + 500_000_000, p, v);
         late.acceleration[0] = a;
         r.push(late);
-        assert!(r.position_at(base + 100_000_000, 12_000_000).is_none());
-        assert!(r.position_at(base + 100_000_000, u64::MAX).is_some());
+        assert!(
+            r.position_at(base + 100_000_000, 12_000_000, 12_000_000)
+                .is_none()
+        );
+        assert!(r.position_at(base + 100_000_000, u64::MAX, 0).is_some());
     }
 
     #[test]
@@ -649,17 +697,31 @@ mod tests {
         }
         assert_eq!(s.counters().tracking, 51);
         let mut previous_v = *s.velocity();
+        let mut previous_a = [0.0; AXES];
         let mut cycles = 0;
         s.step(None, 1, None);
         assert_eq!(s.faults(), robot_faults::SETPOINT_TIMEOUT);
-        while s.mode() == ShaperMode::Braking {
+        loop {
+            // What the robot sees: finite differences of the targets.
             let v = *s.velocity();
             for i in 0..AXES {
                 let a = (v[i] - previous_v[i]) / 0.012;
-                assert!(a.abs() <= limits().deceleration[i] + 1e-9, "axis {i}: {a}");
+                let jerk = (a - previous_a[i]) / 0.012;
+                assert!(
+                    a.abs() <= limits().deceleration[i] + 1e-9,
+                    "axis {i}: a {a}"
+                );
+                // The cycle that comes to rest may end a residual acceleration of about
+                // 2·jerk·dt at once (see `brake`).
+                let allowed = if v[i] == 0.0 { 3.0 } else { 1.0 } * limits().jerk[i];
+                assert!(jerk.abs() <= allowed + 1e-6, "axis {i}: jerk {jerk}");
                 assert!(v[i] * previous_v[i] >= 0.0, "no reversal");
+                previous_a[i] = a;
             }
             previous_v = v;
+            if s.mode() != ShaperMode::Braking {
+                break;
+            }
             s.step(None, 1, None);
             cycles += 1;
             assert!(cycles < 100);
@@ -667,10 +729,15 @@ mod tests {
         assert_eq!(s.mode(), ShaperMode::Stopped);
         assert_eq!(s.faults(), 0, "at rest the robot reports no fault");
         assert_eq!(*s.velocity(), [0.0; AXES]);
-        // 1.5 rad/s at 2 rad/s² takes 0.75 s ≈ 63 cycles
-        assert!((60..=64).contains(&cycles), "{cycles}");
+        // 1.5 rad/s at 2 rad/s² takes 0.75 s, plus 0.1 s to build the deceleration up and
+        // release it at 20 rad/s³: ≈ 71 cycles
+        assert!((64..=76).contains(&cycles), "{cycles}");
+        // 0.9 rad, plus 1.5²/4 rad of constant deceleration, plus ≈ v·d/(2j) for the jerk
         let held = *s.target();
-        assert!((held[0] - (0.9 + 1.5 * 1.5 / 4.0)).abs() < 0.02, "{held:?}");
+        assert!(
+            (held[0] - (0.9 + 1.5 * 1.5 / 4.0 + 1.5 * 2.0 / 40.0)).abs() < 0.03,
+            "{held:?}"
+        );
         assert_eq!(s.counters().losses, 1);
         // a set-point away from the held position is refused, one at it resumes
         let mut far = held;
@@ -796,7 +863,8 @@ mod tests {
         let mut q = [0.0; AXES];
         s.step(Some(q), 1, None);
         // 1.8 rad/s toward the limit 0.5 rad: the stream stops at 0.3 rad, where 2 rad/s²
-        // would need 0.81 rad to stop — the ramp brakes harder and stops at the limit.
+        // would need 0.81 rad to stop — the ramp brakes 5 % harder and the target is held at
+        // the limit, never beyond.
         while q[0] < 0.3 {
             q[0] += 1.8 * 0.012;
             s.step(Some(q), 1, None);
