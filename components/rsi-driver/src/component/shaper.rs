@@ -497,10 +497,16 @@ impl Shaper {
     }
 
     fn follow(&mut self, q: Joints, dt: f64) {
-        for i in 0..AXES {
-            let v = (q[i] - self.target[i]) / dt;
-            self.acceleration[i] = (v - self.velocity[i]) / dt;
-            self.velocity[i] = v;
+        for (((acceleration, velocity), target), q) in self
+            .acceleration
+            .iter_mut()
+            .zip(&mut self.velocity)
+            .zip(&self.target)
+            .zip(&q)
+        {
+            let v = (q - target) / dt;
+            *acceleration = (v - *velocity) / dt;
+            *velocity = v;
         }
         self.target = q;
         self.mode = ShaperMode::Tracking;
