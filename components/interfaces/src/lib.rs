@@ -16,6 +16,8 @@
 
 use iceoryx2::prelude::*;
 
+pub mod picking;
+
 /// A scalar signal sample, used by the basic demo and test components.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
