@@ -243,8 +243,11 @@ pub struct PlanRequest {
     pub budget_s: f64,
     /// Ranked candidates to skip (already failed in this pick).
     pub skip: u32,
-    /// Reserved, 0.
-    pub reserved: u32,
+    /// 1: plan for `grasp` only (an operator's choice, the semi-automatic mode) instead of
+    /// the ranked list; 0: use the list.
+    pub grasp_given: u32,
+    /// The grasp to plan for when `grasp_given` is 1.
+    pub grasp: GraspCandidate,
 }
 
 impl Default for PlanRequest {
@@ -257,7 +260,8 @@ impl Default for PlanRequest {
             snapshot_version: 0,
             budget_s: 1.0,
             skip: 0,
-            reserved: 0,
+            grasp_given: 0,
+            grasp: GraspCandidate::default(),
         }
     }
 }
