@@ -1,0 +1,183 @@
+//! The `strategy` component: [`Strategy`] on ports.
+//!
+//! | port | direction | payload | |
+//! |---|---|---|---|
+//! | `grasps` | input | `GraspListHeader` + `[GraspCandidate]` | vision's candidates |
+//! | `snapshot` | input, optional | `CollisionSnapshotHeader` + `[CollisionBox]` | the collision model's snapshot |
+//! | `ranked` | output | `GraspListHeader` + `[GraspCandidate]` | filtered and ranked, best first |
+//!
+//! One ranked list is written per grasp list, with vision's header (status, cloud sequence,
+//! container pose) and `candidates`, `stamp_ns`, `compute_s` of the strategy. A list whose
+//! status is not `Ok` is passed on with no candidates, so the sequencer sees every outcome.
+//! With `collision.enabled` and `snapshot` connected, the strategy waits up to
+//! `collision.snapshot_wait` for the snapshot of the same cloud before ranking; later it
+//! ranks without the collision filter and says so.
+
+use std::time::Instant;
+
+use kiste_interfaces::picking::{
+    CollisionBox, CollisionSnapshotHeader, GraspCandidate, GraspListHeader, VisionStatus,
+};
+use kiste_realtime::{
+    Activity, Component, ComponentError, ConfigError, Context, Ports, Read, SliceInput, SliceOutput,
+};
+
+use crate::config::{ContainerShape, StrategyConfig};
+use crate::rank::Strategy;
+
+/// A grasp list waiting to be ranked.
+#[derive(Debug, Clone)]
+struct Pending {
+    header: GraspListHeader,
+    candidates: Vec<GraspCandidate>,
+}
+
+/// The `strategy` component (see the module documentation).
+pub struct StrategyComponent {
+    config: StrategyConfig,
+    grasps: SliceInput<GraspListHeader, GraspCandidate>,
+    snapshot: SliceInput<CollisionSnapshotHeader, CollisionBox>,
+    ranked: SliceOutput<GraspListHeader, GraspCandidate>,
+    strategy: Option<Strategy>,
+    pending: Option<Pending>,
+    out: Vec<GraspCandidate>,
+    lists: u64,
+}
+
+/// The container shape of a cell file.
+pub fn container_from_cell(path: &str) -> Result<ContainerShape, String> {
+    let desc = kiste_scene::CellDescription::load(std::path::Path::new(path))
+        .map_err(|e| format!("cell: {e}"))?;
+    Ok(ContainerShape {
+        inner_size: desc.container.inner_size,
+        wall_thickness: desc.container.wall_thickness,
+        open_side: desc.container.open_side,
+    })
+}
+
+impl StrategyComponent {
+    fn publish(&mut self, p: &Pending, now_ns: u64) -> Result<(), ComponentError> {
+        let Some(strategy) = &self.strategy else {
+            return Err(ComponentError::fatal("update before configure"));
+        };
+        let started = Instant::now();
+        self.out.clear();
+        let status = VisionStatus::from_u32(p.header.status);
+        if status == Some(VisionStatus::Ok) {
+            // The collision filter needs the collision model's snapshot of this cloud.
+            let ranking = strategy.rank(&p.header, &p.candidates, None);
+            self.out.extend(ranking.candidates());
+            tracing::info!(
+                cloud = p.header.cloud_sequence,
+                input = p.candidates.len(),
+                ranked = self.out.len(),
+                "ranked; dropped {}",
+                ranking.dropped
+            );
+            if ranking.bad_container_pose {
+                tracing::warn!("grasp list with an unusable container pose: position terms 0");
+            }
+        } else {
+            tracing::info!(
+                cloud = p.header.cloud_sequence,
+                "vision status {}: passed on without candidates",
+                status.map_or("unknown", |s| s.as_str())
+            );
+        }
+        let mut header = p.header;
+        header.candidates = self.out.len() as u32;
+        header.stamp_ns = now_ns;
+        header.compute_s = started.elapsed().as_secs_f64();
+        self.lists += 1;
+        // A failed write is counted as dropped by the port.
+        let _ = self.ranked.write(header, &self.out);
+        Ok(())
+    }
+}
+
+impl Component for StrategyComponent {
+    const TYPE: &'static str = "strategy";
+    const SUMMARY: &'static str = "drops grasp candidates outside the workspace, without IK, too \
+                                   steep or in collision, ranks the rest by a quality function";
+    type Config = StrategyConfig;
+
+    fn default_activity() -> Activity {
+        Activity::Triggered {
+            by: vec!["grasps".into(), "snapshot".into()],
+            timeout_ms: Some(100.0),
+        }
+    }
+
+    fn check_config(c: &StrategyConfig) -> Result<(), ConfigError> {
+        c.validate()?;
+        if c.quality.len() > crate::rank::MAX_TERMS {
+            return Err(ConfigError::new(
+                "quality",
+                format!("at most {} terms", crate::rank::MAX_TERMS),
+            ));
+        }
+        Ok(())
+    }
+
+    fn new(ports: &mut Ports, config: StrategyConfig) -> Result<Self, ComponentError> {
+        Ok(StrategyComponent {
+            grasps: ports.slice_input("grasps")?,
+            snapshot: ports.optional_slice_input("snapshot")?,
+            ranked: ports.slice_output("ranked", config.max_candidates.max(1))?,
+            out: Vec::with_capacity(config.max_candidates),
+            config,
+            strategy: None,
+            pending: None,
+            lists: 0,
+        })
+    }
+
+    fn configure(&mut self, _cx: &Context) -> Result<(), ComponentError> {
+        let mut strategy =
+            Strategy::new(self.config.clone()).map_err(|e| ComponentError::new(e.to_string()))?;
+        if let Some(cell) = &self.config.cell {
+            strategy.set_container(container_from_cell(cell).map_err(ComponentError::new)?);
+        }
+        self.strategy = Some(strategy);
+        Ok(())
+    }
+
+    fn start(&mut self, _cx: &Context) -> Result<(), ComponentError> {
+        self.ranked.update_connections();
+        Ok(())
+    }
+
+    fn update(&mut self, cx: &Context) -> Result<(), ComponentError> {
+        if let Read::New(msg) = self.grasps.read() {
+            let n = (msg.header.candidates as usize).min(msg.data.len());
+            if n != msg.data.len() || msg.header.candidates as usize != msg.data.len() {
+                tracing::warn!(
+                    "grasp list header announces {} candidates, the slice holds {}: using {n}",
+                    msg.header.candidates,
+                    msg.data.len()
+                );
+            }
+            if self.pending.is_some() {
+                tracing::warn!("a grasp list was replaced by a newer one before ranking");
+            }
+            self.pending = Some(Pending {
+                header: *msg.header,
+                candidates: msg.data[..n].to_vec(),
+            });
+        }
+        let _ = self.snapshot.read();
+        if let Some(p) = self.pending.take() {
+            self.publish(&p, cx.now_ns)?;
+        }
+        Ok(())
+    }
+
+    fn stop(&mut self, _cx: &Context) {
+        tracing::info!("strategy stopped: {} lists ranked", self.lists);
+    }
+
+    fn cleanup(&mut self, _cx: &Context) {
+        self.strategy = None;
+        self.pending = None;
+    }
+}
