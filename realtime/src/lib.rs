@@ -18,6 +18,7 @@
 //! real-time rules.
 
 pub mod alloc;
+pub mod clock;
 pub mod component;
 pub mod describe;
 pub mod ports;

@@ -44,6 +44,7 @@ use kiste_interfaces::{
     self as ifc, JointSetpoint, MotionCommand, MotionCommandKind, PathHeader, PathRejectReason,
     PathRejection, RobotState, Waypoint, robot_faults,
 };
+use kiste_realtime::clock::{CycleClock, Ticks};
 use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Input, Output, Ports, Read,
     SliceInput,
@@ -227,84 +228,6 @@ impl MotionGeneratorConfig {
             ));
         }
         Ok(())
-    }
-}
-
-/// The generator's own cycle schedule: tick `k` is at `origin + k·period`.
-///
-/// Stamping set-points with the jittery wake-up time would shift every sample in time by
-/// the wake-up latency (at 1.8 rad/s, 50 µs are 0.09 mrad: a velocity error of 7.5 mrad/s
-/// for a consumer that differentiates). [`advance`](Self::advance) returns the ticks due at
-/// a wake-up: one normally, several after releases the scheduler skipped, and re-anchors the
-/// schedule after a stall longer than [`MAX_CATCH_UP`] ticks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct CycleClock {
-    period_ns: u64,
-    origin_ns: u64,
-    last: u64,
-    started: bool,
-    slips: u64,
-}
-
-/// Most cycles caught up at one wake-up; a longer stall re-anchors the schedule.
-pub const MAX_CATCH_UP: u64 = 25;
-
-impl CycleClock {
-    /// A schedule with `period_ns` (> 0), started by the first `advance`.
-    pub fn new(period_ns: u64) -> Self {
-        CycleClock {
-            period_ns: period_ns.max(1),
-            origin_ns: 0,
-            last: 0,
-            started: false,
-            slips: 0,
-        }
-    }
-
-    /// Forgets the schedule; the next `advance` starts a new one.
-    pub fn reset(&mut self) {
-        self.started = false;
-        self.last = 0;
-    }
-
-    /// Times the schedule was re-anchored after a stall.
-    pub fn slips(&self) -> u64 {
-        self.slips
-    }
-
-    /// Time of tick `k` (ns).
-    pub fn time_of(&self, k: u64) -> u64 {
-        self.origin_ns.wrapping_add(k.wrapping_mul(self.period_ns))
-    }
-
-    /// The ticks `(first, count)` due at `now_ns`. `may_adapt` allows moving the schedule
-    /// earlier when a wake-up comes before the next tick (the first wake-up was later than
-    /// usual); pass it only while at rest, because it shifts the time base.
-    pub fn advance(&mut self, now_ns: u64, may_adapt: bool) -> (u64, u64) {
-        if !self.started {
-            self.started = true;
-            self.origin_ns = now_ns;
-            self.last = 0;
-            return (0, 1);
-        }
-        let next = self.last + 1;
-        if now_ns < self.time_of(next) {
-            if may_adapt {
-                self.origin_ns = now_ns.saturating_sub(next * self.period_ns);
-            }
-            self.last = next;
-            return (next, 1);
-        }
-        let target = (now_ns - self.origin_ns) / self.period_ns;
-        let count = target - self.last;
-        if count > MAX_CATCH_UP {
-            self.slips += 1;
-            self.origin_ns = now_ns.saturating_sub(next * self.period_ns);
-            self.last = next;
-            return (next, 1);
-        }
-        self.last = target;
-        (next, count)
     }
 }
 
@@ -613,7 +536,7 @@ impl GeneratorCore {
         let sp = self.follower.setpoint();
         let resting = self.phase == Phase::WaitingForRobot
             || (sp.velocity == [0.0; AXES] && sp.acceleration == [0.0; AXES]);
-        let (first, count) = self.clock.advance(now_ns, resting);
+        let Ticks { first, count } = self.clock.advance(now_ns, resting);
         if self.phase != Phase::Following {
             return 0;
         }

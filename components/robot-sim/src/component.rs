@@ -22,8 +22,9 @@
 //! Outputs: `state` ([`kiste_interfaces::RobotState`], every cycle, with the counters), and
 //! one [`RobotEvent`] per incident on `violations` (limit violations), `timeouts`
 //! (set-point and RSI time-outs) and `late` (late RSI answers), so that the deployer's report
-//! shows their counts as port counters. Inputs: `setpoint` (Ports mode) and `vacuum`
-//! (optional, both modes).
+//! shows their counts as port counters. Inputs: `setpoint` (Ports mode), `vacuum`
+//! (optional, both modes) and `contact` (optional, the scene's [`GripperContact`]: while it
+//! is connected the vacuum builds up only when the cup seals on a parcel).
 //!
 //! A configuration in a deployment, for the Ports mode:
 //!
@@ -40,8 +41,10 @@
 use std::time::Instant;
 
 use kiste_interfaces::{
-    self as ifc, JointSetpoint, RobotEvent, RobotEventKind, VacuumCommand, robot_faults,
+    self as ifc, GripperContact, JointSetpoint, RobotEvent, RobotEventKind, VacuumCommand,
+    robot_faults,
 };
+use kiste_realtime::clock::CycleClock;
 use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Input, Output, Ports, Read,
 };
@@ -174,109 +177,6 @@ impl RobotSimConfig {
             ));
         }
         Ok(())
-    }
-}
-
-/// The robot's own cycle schedule: tick `k` is at `origin + k·period` on `CLOCK_MONOTONIC`.
-///
-/// The runtime wakes the loop on an absolute schedule, but late by a varying latency, and
-/// skips releases after an overrun. Using the wake-up time as the cycle's time would put
-/// that jitter into every set-point evaluation (at 1.8 rad/s, 50 µs of jitter is 0.09 mrad,
-/// a velocity error of 7.5 mrad/s per 12 ms cycle); the schedule has none. [`advance`]
-/// returns the ticks that are due at a wake-up: one normally, several after skipped
-/// releases (caught up so simulated time keeps pace), and re-anchors the schedule after a
-/// stall longer than [`MAX_CATCH_UP`] ticks.
-///
-/// [`advance`]: CycleClock::advance
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct CycleClock {
-    period_ns: u64,
-    origin_ns: u64,
-    last: u64,
-    started: bool,
-    slips: u64,
-}
-
-/// Most ticks caught up at one wake-up; a longer stall re-anchors the schedule.
-pub const MAX_CATCH_UP: u64 = 25;
-
-/// The ticks due at one wake-up: indices `first .. first + count`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Ticks {
-    /// Index of the first due tick.
-    pub first: u64,
-    /// Number of due ticks (at least 1).
-    pub count: u64,
-}
-
-impl CycleClock {
-    /// A schedule with `period_ns` (> 0) that starts at the first [`advance`](Self::advance).
-    pub fn new(period_ns: u64) -> Self {
-        CycleClock {
-            period_ns: period_ns.max(1),
-            origin_ns: 0,
-            last: 0,
-            started: false,
-            slips: 0,
-        }
-    }
-
-    /// Forgets the schedule; the next `advance` starts a new one.
-    pub fn reset(&mut self) {
-        self.started = false;
-        self.last = 0;
-    }
-
-    /// The period (ns).
-    pub fn period_ns(&self) -> u64 {
-        self.period_ns
-    }
-
-    /// Times the schedule was re-anchored after a stall.
-    pub fn slips(&self) -> u64 {
-        self.slips
-    }
-
-    /// Time of tick `k` (ns).
-    pub fn time_of(&self, k: u64) -> u64 {
-        self.origin_ns.wrapping_add(k.wrapping_mul(self.period_ns))
-    }
-
-    /// The ticks due at `now_ns`. `may_adapt` allows moving the schedule earlier when a
-    /// wake-up comes before the next tick (the first wake-up was later than usual); pass it
-    /// only while nothing moves, because it shifts the time base by the difference.
-    pub fn advance(&mut self, now_ns: u64, may_adapt: bool) -> Ticks {
-        if !self.started {
-            self.started = true;
-            self.origin_ns = now_ns;
-            self.last = 0;
-            return Ticks { first: 0, count: 1 };
-        }
-        let next = self.last + 1;
-        let nominal = self.time_of(next);
-        if now_ns < nominal {
-            if may_adapt {
-                self.origin_ns = now_ns.saturating_sub(next * self.period_ns);
-            }
-            self.last = next;
-            return Ticks {
-                first: next,
-                count: 1,
-            };
-        }
-        let target = (now_ns - self.origin_ns) / self.period_ns;
-        let count = target - self.last;
-        if count > MAX_CATCH_UP {
-            self.slips += 1;
-            self.origin_ns = now_ns.saturating_sub(next * self.period_ns);
-            self.last = next;
-            return Ticks {
-                first: next,
-                count: 1,
-            };
-        }
-        self.last = target;
-        Ticks { first: next, count }
     }
 }
 
@@ -612,6 +512,11 @@ impl PortsRobot {
         self.robot.command_vacuum(on);
     }
 
+    /// Whether the suction cup seals on something (the scene's [`GripperContact`]).
+    pub fn set_sealed(&mut self, sealed: bool) {
+        self.robot.set_sealed(sealed);
+    }
+
     /// Runs the cycles due at `now_ns`; incidents go to `emit`. Returns the cycles run.
     pub fn advance(&mut self, now_ns: u64, mut emit: impl FnMut(EventPort, RobotEvent)) -> u64 {
         let s = self.robot.state();
@@ -659,7 +564,7 @@ impl PortsRobot {
         self.engaged
     }
 
-    /// Times the schedule was re-anchored after a stall longer than [`MAX_CATCH_UP`] cycles.
+    /// Times the schedule was re-anchored after a stall longer than [`kiste_realtime::clock::MAX_CATCH_UP`] cycles.
     pub fn clock_slips(&self) -> u64 {
         self.clock.slips()
     }
@@ -747,6 +652,11 @@ impl RsiRobot {
     /// Switches the vacuum.
     pub fn command_vacuum(&mut self, on: bool) {
         self.robot.command_vacuum(on);
+    }
+
+    /// Whether the suction cup seals on something (the scene's [`GripperContact`]).
+    pub fn set_sealed(&mut self, sealed: bool) {
+        self.robot.set_sealed(sealed);
     }
 
     /// One RSI cycle started at `cycle_start` (`stamp_ns` on `CLOCK_MONOTONIC`): send
@@ -860,6 +770,7 @@ pub struct RobotSimComponent {
     config: RobotSimConfig,
     setpoint: Input<JointSetpoint>,
     vacuum: Input<VacuumCommand>,
+    contact: Input<GripperContact>,
     state: Output<ifc::RobotState>,
     violations: Output<RobotEvent>,
     timeouts: Output<RobotEvent>,
@@ -907,6 +818,7 @@ impl Component for RobotSimComponent {
         Ok(RobotSimComponent {
             setpoint: ports.optional_input("setpoint")?,
             vacuum: ports.optional_input("vacuum")?,
+            contact: ports.optional_input("contact")?,
             state: ports.output("state")?,
             violations: ports.output("violations")?,
             timeouts: ports.output("timeouts")?,
@@ -950,6 +862,14 @@ impl Component for RobotSimComponent {
                 Sim::Rsi(Box::new(RsiRobot::new(&self.config)?))
             }
         };
+        let mut sim = sim;
+        if self.contact.is_connected() {
+            // The scene decides: nothing is sealed until its first contact sample says so.
+            match &mut sim {
+                Sim::Ports(p) => p.set_sealed(false),
+                Sim::Rsi(r) => r.set_sealed(false),
+            }
+        }
         self.sim = Some(sim);
         Ok(())
     }
@@ -980,12 +900,16 @@ impl Component for RobotSimComponent {
             return Err(ComponentError::fatal("update before configure"));
         };
         let vacuum = self.vacuum.read().new_value().map(|v| v.on != 0);
+        let sealed = self.contact.read().new_value().map(|c| c.sealed != 0);
         let (violations, timeouts, late) =
             (&mut self.violations, &mut self.timeouts, &mut self.late);
         let message = match sim {
             Sim::Ports(p) => {
                 if let Some(on) = vacuum {
                     p.command_vacuum(on);
+                }
+                if let Some(sealed) = sealed {
+                    p.set_sealed(sealed);
                 }
                 while let Read::New(s) = self.setpoint.read() {
                     p.push_setpoint(s);
@@ -998,6 +922,9 @@ impl Component for RobotSimComponent {
             Sim::Rsi(r) => {
                 if let Some(on) = vacuum {
                     r.command_vacuum(on);
+                }
+                if let Some(sealed) = sealed {
+                    r.set_sealed(sealed);
                 }
                 let start = Instant::now();
                 if let Err(e) = r.cycle(start, cx.now_ns, |port, e| {
@@ -1060,60 +987,6 @@ mod tests {
     use kiste_interfaces::MotionState;
 
     const P: u64 = 12_000_000;
-
-    #[test]
-    fn clock_runs_one_tick_per_wakeup_and_catches_up_skipped_ones() {
-        let mut c = CycleClock::new(P);
-        let t0 = 1_000_000_000;
-        assert_eq!(c.advance(t0 + 50_000, false), Ticks { first: 0, count: 1 });
-        // jittered wake-ups: one tick each, on the grid
-        for k in 1..10u64 {
-            let jitter = (k % 3) * 40_000;
-            let ticks = c.advance(t0 + k * P + jitter, false);
-            assert_eq!(ticks, Ticks { first: k, count: 1 });
-            assert_eq!(c.time_of(k), t0 + 50_000 + k * P);
-        }
-        // the scheduler skipped ticks 10 and 11: three ticks are due at once
-        assert_eq!(
-            c.advance(t0 + 12 * P + 60_000, false),
-            Ticks {
-                first: 10,
-                count: 3
-            }
-        );
-        assert_eq!(
-            c.advance(t0 + 13 * P + 60_000, false),
-            Ticks {
-                first: 13,
-                count: 1
-            }
-        );
-        // a stall beyond MAX_CATCH_UP re-anchors the schedule
-        let late = t0 + (14 + MAX_CATCH_UP + 5) * P;
-        assert_eq!(
-            c.advance(late, false),
-            Ticks {
-                first: 14,
-                count: 1
-            }
-        );
-        assert_eq!(c.slips(), 1);
-        assert_eq!(c.time_of(14), late);
-    }
-
-    #[test]
-    fn clock_adapts_earlier_only_when_allowed() {
-        let mut c = CycleClock::new(P);
-        c.advance(5 * P + 3_000_000, false); // a late first wake-up: origin 3 ms off
-        assert_eq!(c.advance(6 * P + 10_000, false).count, 1);
-        assert_eq!(c.time_of(1), 6 * P + 3_000_000, "not adapted");
-        assert_eq!(c.advance(7 * P + 10_000, true).count, 1);
-        assert_eq!(c.time_of(2), 7 * P + 10_000, "adapted to the early wake-up");
-        assert_eq!(
-            c.advance(8 * P + 20_000, false),
-            Ticks { first: 3, count: 1 }
-        );
-    }
 
     fn sample(stamp_ns: u64, p: f64, v: f64, a: f64) -> JointSetpoint {
         let mut s = JointSetpoint {
