@@ -1,0 +1,937 @@
+//! The sequencer's state machine driven by scripted inputs: every peer (vision, strategy,
+//! planner, motion generator, robot, operator) is played by the test.
+
+use kiste_interfaces::picking::{
+    GraspCandidate, GraspListHeader, HelpRequest, PickFailure, PickPlanHeader, PickReport,
+    PickSegment, PlanRequest, PlanStatus, PlanWaypoint, SequencerEvent, SequencerEventKind,
+    SequencerState, VisionStatus,
+};
+use kiste_interfaces::{
+    JointSetpoint, Joints, MotionState, PathHeader, PathRejectReason, PathRejection, RobotState,
+    Waypoint, robot_faults,
+};
+use kiste_sequencer::{Inputs, Motion, OperatorGrasp, Outputs, Sequencer, SequencerConfig};
+
+const MS: u64 = 1_000_000;
+const S: u64 = 1_000_000_000;
+const T0: u64 = 1_000 * S;
+
+const SCAN: Joints = [0.0, -1.3, 1.6, 0.0, 1.3, 0.0];
+const PRE: Joints = [0.1, -1.0, 1.4, 0.0, 1.2, 0.1];
+const GRASP: Joints = [0.1, -0.9, 1.4, 0.0, 1.1, 0.1];
+const LIFT: Joints = [0.1, -1.1, 1.4, 0.0, 1.3, 0.1];
+const DROP: Joints = [-1.2, -1.2, 1.5, 0.0, 1.2, 0.0];
+const PLACE: Joints = [-1.2, -1.0, 1.5, 0.0, 1.1, 0.0];
+
+/// The scripted cell around one sequencer: the latest robot state and set-point, a clock,
+/// and everything the sequencer sent.
+struct Cell {
+    seq: Sequencer,
+    now: u64,
+    robot: RobotState,
+    setpoint: JointSetpoint,
+    scans: Vec<(u64, u64)>,
+    requests: Vec<PlanRequest>,
+    paths: Vec<(PathHeader, Vec<Waypoint>)>,
+    vacuum: Vec<u32>,
+    events: Vec<SequencerEvent>,
+    picks: Vec<PickReport>,
+    help: Vec<HelpRequest>,
+    cloud: u64,
+}
+
+impl Cell {
+    fn new(config: SequencerConfig) -> Cell {
+        Cell {
+            seq: Sequencer::new(config, 1).unwrap(),
+            now: T0,
+            robot: RobotState {
+                stamp_ns: T0,
+                enabled: 1,
+                ..RobotState::default()
+            },
+            setpoint: JointSetpoint::default(),
+            scans: Vec::new(),
+            requests: Vec::new(),
+            paths: Vec::new(),
+            vacuum: Vec::new(),
+            events: Vec::new(),
+            picks: Vec::new(),
+            help: Vec::new(),
+            cloud: 0,
+        }
+    }
+
+    fn record(&mut self, out: Outputs) -> Outputs {
+        if let Some(s) = out.scan {
+            self.scans.push((s.request_id, s.stamp_ns));
+        }
+        if let Some(r) = out.plan_request {
+            self.requests.push(r);
+        }
+        if let Some(p) = &out.path {
+            self.paths.push(p.clone());
+        }
+        if let Some(v) = out.vacuum {
+            self.vacuum.push(v.on);
+        }
+        self.events.extend(out.events.iter().copied());
+        self.picks.extend(out.picks.iter().copied());
+        if let Some(h) = out.help {
+            self.help.push(h);
+        }
+        out
+    }
+
+    /// Advances the clock by `dt_ns` and steps with the standing robot state and set-point
+    /// plus `extra`.
+    fn step_with(&mut self, dt_ns: u64, extra: Inputs<'_>) -> Outputs {
+        self.now += dt_ns;
+        self.robot.stamp_ns = self.now;
+        let robot = self.robot;
+        let setpoint = self.setpoint;
+        let inputs = Inputs {
+            robot: Some(&robot),
+            setpoint: Some(&setpoint),
+            ..extra
+        };
+        let out = self.seq.step(&inputs, self.now);
+        self.record(out)
+    }
+
+    fn step(&mut self, dt_ns: u64) -> Outputs {
+        self.step_with(dt_ns, Inputs::default())
+    }
+
+    fn last_path(&self) -> (PathHeader, Vec<Waypoint>) {
+        self.paths.last().cloned().expect("a path was sent")
+    }
+
+    /// The motion generator runs the last path to its end: moving, then done at its last
+    /// waypoint, where the robot now stands.
+    fn run_path(&mut self) {
+        let (h, wps) = self.last_path();
+        self.setpoint = JointSetpoint {
+            stamp_ns: self.now,
+            path_id: h.path_id,
+            state: MotionState::Moving as u32,
+            waypoint: 0,
+            progress: 0.1,
+            ..JointSetpoint::default()
+        };
+        self.step(12 * MS);
+        let end = wps.last().unwrap().position;
+        self.robot.position = end;
+        self.setpoint = JointSetpoint {
+            stamp_ns: self.now + 500 * MS,
+            position: end,
+            path_id: h.path_id,
+            state: MotionState::Done as u32,
+            waypoint: (wps.len() - 1) as u32,
+            progress: 1.0,
+            ..JointSetpoint::default()
+        };
+        self.step(500 * MS);
+    }
+
+    /// Runs paths until the sequencer leaves `motion`.
+    fn run_motion(&mut self, motion: Motion) -> usize {
+        let mut n = 0;
+        while self.seq.motion() == Some(motion) {
+            self.run_path();
+            n += 1;
+            assert!(n < 20, "motion {motion:?} never ends");
+        }
+        n
+    }
+
+    /// Vision answers the last scan with `candidates` and `status`.
+    fn vision(&mut self, status: VisionStatus, candidates: u32) -> GraspListHeader {
+        self.cloud += 1;
+        let (_, trigger) = *self.scans.last().expect("a scan was triggered");
+        let list = GraspListHeader {
+            stamp_ns: self.now + 200 * MS,
+            cloud_stamp_ns: trigger + 100 * MS,
+            cloud_sequence: self.cloud,
+            status: status as u32,
+            candidates,
+            ..GraspListHeader::default()
+        };
+        self.step_with(
+            200 * MS,
+            Inputs {
+                grasps: Some(&list),
+                ..Inputs::default()
+            },
+        );
+        list
+    }
+
+    /// The strategy answers `vision` with `candidates` ranked ones.
+    fn ranked(&mut self, vision: &GraspListHeader, candidates: u32) {
+        let ranked = GraspListHeader {
+            candidates,
+            stamp_ns: self.now + 50 * MS,
+            ..*vision
+        };
+        self.step_with(
+            50 * MS,
+            Inputs {
+                ranked: Some(&ranked),
+                ..Inputs::default()
+            },
+        );
+    }
+
+    /// The planner answers the last request.
+    fn plan(&mut self, status: PlanStatus, rank: u32, waypoints: &[PlanWaypoint]) {
+        let r = *self.requests.last().expect("a plan request");
+        let header = PickPlanHeader {
+            stamp_ns: self.now + 300 * MS,
+            request_id: r.request_id,
+            status: status as u32,
+            waypoints: waypoints.len() as u32,
+            grasp: GraspCandidate {
+                id: 40 + rank,
+                score: 2.5,
+                ..GraspCandidate::default()
+            },
+            rank,
+            tried: rank + 1,
+            cloud_sequence: r.cloud_sequence,
+            planning_s: 0.25,
+            ..PickPlanHeader::default()
+        };
+        self.step_with(
+            300 * MS,
+            Inputs {
+                plan: Some((&header, waypoints)),
+                ..Inputs::default()
+            },
+        );
+    }
+
+    fn states_entered(&self) -> Vec<SequencerState> {
+        self.events
+            .iter()
+            .filter(|e| e.kind == SequencerEventKind::StateEntered as u32)
+            .map(|e| SequencerState::from_u32(e.state).unwrap())
+            .collect()
+    }
+
+    fn failures(&self) -> Vec<PickFailure> {
+        self.events
+            .iter()
+            .filter(|e| e.kind == SequencerEventKind::PickFailed as u32)
+            .map(|e| PickFailure::from_u32(e.reason).unwrap())
+            .collect()
+    }
+
+    /// From Idle at the scan pose up to a triggered scan.
+    fn reach_scan(&mut self) {
+        self.robot.position = SCAN;
+        self.step(MS);
+        assert_eq!(self.seq.state(), SequencerState::ToScanPose);
+        self.step(400 * MS); // settle_time 0.3 s
+        assert_eq!(self.seq.state(), SequencerState::Scanning);
+    }
+
+    /// A scan with candidates, ranked, planned (rank 0), up to Approaching.
+    fn reach_approach(&mut self) {
+        let v = self.vision(VisionStatus::Ok, 5);
+        assert_eq!(self.seq.state(), SequencerState::Planning);
+        self.ranked(&v, 3);
+        assert_eq!(
+            self.requests.last().unwrap().cloud_sequence,
+            v.cloud_sequence
+        );
+        self.plan(PlanStatus::Ok, 0, &plan_waypoints());
+        assert_eq!(self.seq.state(), SequencerState::Approaching);
+    }
+}
+
+fn wp(position: Joints, segment: PickSegment, stop: u32) -> PlanWaypoint {
+    PlanWaypoint {
+        position,
+        segment: segment as u32,
+        stop,
+    }
+}
+
+/// Approach: scan → pre-grasp (stop) → grasp (stop); transfer: lift (stop) → above the
+/// drop-off → place (stop); retreat: scan pose.
+fn plan_waypoints() -> Vec<PlanWaypoint> {
+    use PickSegment::*;
+    vec![
+        wp(SCAN, Approach, 0),
+        wp(PRE, Approach, 1),
+        wp(GRASP, Approach, 1),
+        wp(LIFT, Transfer, 1),
+        wp(DROP, Transfer, 0),
+        wp(PLACE, Transfer, 1),
+        wp(SCAN, Retreat, 1),
+    ]
+}
+
+fn config() -> SequencerConfig {
+    SequencerConfig {
+        scan_pose: SCAN,
+        settle_time: 0.3,
+        max_failures: 3,
+        ..SequencerConfig::default()
+    }
+}
+
+fn positions(wps: &[Waypoint]) -> Vec<Joints> {
+    wps.iter().map(|w| w.position).collect()
+}
+
+#[test]
+fn happy_path_runs_every_state_of_the_cycle_and_reports_the_pick() {
+    let mut c = Cell::new(config());
+    // Away from the scan pose: a path there first.
+    c.robot.position = [0.5, -1.0, 1.0, 0.0, 1.0, 0.0];
+    c.step(MS);
+    assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+    assert_eq!(positions(&c.last_path().1), [SCAN]);
+    c.run_motion(Motion::ToScan);
+    assert!(c.scans.is_empty(), "settles before scanning");
+    c.step(200 * MS);
+    assert!(c.scans.is_empty());
+    c.step(200 * MS);
+    assert_eq!(c.scans.len(), 1);
+    let scan_ns = c.scans[0].1;
+
+    let v = c.vision(VisionStatus::Ok, 5);
+    assert_eq!(c.seq.state(), SequencerState::Planning);
+    assert!(c.requests.is_empty(), "waits for the ranked list");
+    c.ranked(&v, 3);
+    let r = *c.requests.last().unwrap();
+    assert_eq!((r.skip, r.grasp_given, r.cloud_sequence), (0, 0, 1));
+    assert_eq!(r.start, SCAN);
+    assert!(r.request_id != 0);
+
+    c.plan(PlanStatus::Ok, 0, &plan_waypoints());
+    assert_eq!(c.seq.state(), SequencerState::Approaching);
+    // The approach in two paths, split at the pre-grasp stop.
+    assert_eq!(positions(&c.last_path().1), [SCAN, PRE]);
+    let motion_ns = c.now;
+    assert_eq!(c.run_motion(Motion::Approach), 2);
+    assert_eq!(c.paths[c.paths.len() - 1].1[0].position, GRASP);
+    assert_eq!(c.seq.state(), SequencerState::Gripping);
+    assert_eq!(c.vacuum, [1]);
+    // Vacuum builds up: lift and transfer.
+    c.step(100 * MS);
+    assert_eq!(c.seq.state(), SequencerState::Gripping);
+    c.robot.vacuum_on = 1;
+    c.robot.vacuum_ok = 1;
+    c.step(100 * MS);
+    assert_eq!(c.seq.state(), SequencerState::Transferring);
+    assert_eq!(positions(&c.last_path().1), [LIFT]);
+    assert_eq!(c.run_motion(Motion::Transfer), 2);
+    assert_eq!(c.seq.state(), SequencerState::Releasing);
+    assert_eq!(c.vacuum, [1, 0]);
+    c.robot.vacuum_ok = 0;
+    c.step(600 * MS); // release_time 0.5 s
+    assert_eq!(c.seq.state(), SequencerState::Retreating);
+    assert_eq!(positions(&c.last_path().1), [SCAN]);
+    c.run_path();
+
+    use SequencerState::*;
+    assert_eq!(
+        c.states_entered(),
+        [
+            ToScanPose,
+            Scanning,
+            Planning,
+            Approaching,
+            Gripping,
+            Transferring,
+            Releasing,
+            Retreating,
+            ToScanPose,
+        ]
+    );
+    assert_eq!(c.picks.len(), 1);
+    let p = c.picks[0];
+    assert_eq!((p.attempt, p.succeeded, p.failure), (1, 1, 0));
+    assert_eq!(p.grasp.id, 40);
+    assert!((p.planning_s - 0.25).abs() < 1e-12);
+    // First set-point of the approach one step (12 ms) after the plan arrived.
+    assert!((p.scan_to_motion_s - (motion_ns + 12 * MS - scan_ns) as f64 * 1e-9).abs() < 1e-9);
+    assert!(p.execution_s > 0.0 && p.total_s > p.execution_s);
+    assert!((p.total_s - (c.now - scan_ns) as f64 * 1e-9).abs() < 1e-9);
+    let done: Vec<&SequencerEvent> = c
+        .events
+        .iter()
+        .filter(|e| e.kind == SequencerEventKind::PickDone as u32)
+        .collect();
+    assert_eq!(done.len(), 1);
+    assert_eq!((done[0].picks, done[0].failed), (1, 0));
+    // And the next cycle begins with a new scan.
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 2);
+    assert!(c.scans[1].0 > c.scans[0].0, "ids increase");
+}
+
+#[test]
+fn empty_container_ends_the_job() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    c.vision(VisionStatus::EmptyContainer, 0);
+    assert_eq!(c.seq.state(), SequencerState::Done);
+    assert!(c.seq.finished());
+    assert!(c.picks.is_empty(), "an empty container is no failed pick");
+    assert!(
+        c.events
+            .iter()
+            .any(|e| e.kind == SequencerEventKind::JobDone as u32)
+    );
+    // Nothing more happens.
+    let n = c.events.len();
+    c.step(60 * S);
+    assert_eq!(c.events.len(), n);
+    assert_eq!(c.scans.len(), 1);
+
+    // Without end_on_empty it looks again after the rescan period.
+    let mut c = Cell::new(SequencerConfig {
+        end_on_empty: false,
+        empty_rescan_period: 5.0,
+        ..config()
+    });
+    c.reach_scan();
+    c.vision(VisionStatus::EmptyContainer, 0);
+    assert_eq!(c.seq.state(), SequencerState::Idle);
+    c.step(4 * S);
+    assert_eq!(c.scans.len(), 1);
+    c.step(2 * S);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 2);
+}
+
+#[test]
+fn no_path_rescans_then_asks_for_help_and_plans_the_operators_grasp() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    for n in 1..=3u32 {
+        let v = c.vision(VisionStatus::Ok, 4);
+        c.ranked(&v, 2);
+        c.plan(PlanStatus::NoPath, 0, &[]);
+        assert_eq!(c.failures().len(), n as usize);
+        assert_eq!(*c.failures().last().unwrap(), PickFailure::NoPath);
+        if n < 3 {
+            // A new scan (after settling; the robot stays at the scan pose).
+            assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+            c.step(400 * MS);
+            assert_eq!(c.scans.len(), n as usize + 1);
+        }
+    }
+    assert_eq!(c.seq.state(), SequencerState::WaitingForOperator);
+    assert_eq!(c.help.len(), 1);
+    let help = c.help[0];
+    assert_eq!(help.failures, 3);
+    assert_eq!(help.reason, PickFailure::NoPath as u32);
+    assert_eq!(help.cloud_sequence, 3);
+    assert_eq!(c.picks.len(), 3);
+    assert!(c.picks.iter().all(|p| p.succeeded == 0));
+    assert_eq!(
+        c.picks.iter().map(|p| p.attempt).collect::<Vec<_>>(),
+        [1, 2, 3]
+    );
+
+    // It waits: no scan, no request.
+    let requests = c.requests.len();
+    c.step(30 * S);
+    assert_eq!(c.requests.len(), requests);
+    assert_eq!(c.scans.len(), 3);
+
+    // A grasp written before the help request is stale.
+    let mut grasp = GraspCandidate {
+        id: 777,
+        ..GraspCandidate::default()
+    };
+    grasp.pose.x = 2.1;
+    c.step_with(
+        MS,
+        Inputs {
+            operator: Some(OperatorGrasp {
+                grasp: &grasp,
+                written_ns: help.stamp_ns - 1,
+            }),
+            ..Inputs::default()
+        },
+    );
+    assert_eq!(c.requests.len(), requests);
+    assert_eq!(c.seq.counters().stale, 1);
+    // A non-finite one is refused.
+    let mut bad = grasp;
+    bad.pose.qw = f64::NAN;
+    c.step_with(
+        MS,
+        Inputs {
+            operator: Some(OperatorGrasp {
+                grasp: &bad,
+                written_ns: c.now,
+            }),
+            ..Inputs::default()
+        },
+    );
+    assert_eq!(c.requests.len(), requests);
+    assert_eq!(c.seq.state(), SequencerState::WaitingForOperator);
+    // The operator's answer: a plan request for exactly that grasp.
+    c.step_with(
+        MS,
+        Inputs {
+            operator: Some(OperatorGrasp {
+                grasp: &grasp,
+                written_ns: c.now,
+            }),
+            ..Inputs::default()
+        },
+    );
+    assert_eq!(c.seq.state(), SequencerState::Planning);
+    let r = *c.requests.last().unwrap();
+    assert_eq!(r.grasp_given, 1);
+    assert_eq!(r.grasp, grasp);
+    assert_eq!(r.cloud_sequence, 3);
+    // Planned and picked: back to automatic, the failure count is reset.
+    c.plan(PlanStatus::Ok, 0, &plan_waypoints());
+    c.run_motion(Motion::Approach);
+    c.robot.vacuum_ok = 1;
+    c.step(100 * MS);
+    c.run_motion(Motion::Transfer);
+    c.step(600 * MS);
+    c.run_motion(Motion::Retreat);
+    let last = *c.picks.last().unwrap();
+    assert_eq!(last.succeeded, 1);
+    assert_eq!(c.seq.counters().failures_in_row, 0);
+    assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+}
+
+#[test]
+fn operator_help_is_repeated_after_its_timeout() {
+    let mut cfg = config();
+    cfg.max_failures = 1;
+    cfg.timeouts.operator = Some(10.0);
+    let mut c = Cell::new(cfg);
+    c.reach_scan();
+    c.vision(VisionStatus::Ok, 0); // no grasp
+    assert_eq!(c.failures(), [PickFailure::NoGrasp]);
+    assert_eq!(c.seq.state(), SequencerState::WaitingForOperator);
+    c.step(9 * S);
+    assert_eq!(c.help.len(), 1);
+    c.step(2 * S);
+    assert_eq!(c.help.len(), 2);
+    assert!(c.help[1].request_id > c.help[0].request_id);
+}
+
+#[test]
+fn no_vacuum_backs_out_and_plans_the_next_candidate() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    c.reach_approach();
+    c.run_motion(Motion::Approach);
+    assert_eq!(c.seq.state(), SequencerState::Gripping);
+    // No vacuum-ok within vacuum_build_up (1.5 s).
+    c.step(1_000 * MS);
+    assert_eq!(c.seq.state(), SequencerState::Gripping);
+    c.step(600 * MS);
+    assert_eq!(c.failures(), [PickFailure::NoVacuum]);
+    assert_eq!(c.vacuum, [1, 0]);
+    assert_eq!(c.seq.state(), SequencerState::Retreating);
+    // The approach in reverse: pre-grasp (stop), then the start.
+    assert_eq!(positions(&c.last_path().1), [PRE]);
+    c.run_motion(Motion::BackOut);
+    // The next candidate of the same list, no new scan.
+    assert_eq!(c.seq.state(), SequencerState::Planning);
+    assert_eq!(c.scans.len(), 1);
+    let r = *c.requests.last().unwrap();
+    assert_eq!(r.skip, 1);
+    assert_eq!(r.start, SCAN);
+    assert_eq!(c.picks.len(), 1);
+    assert_eq!(c.picks[0].failure, PickFailure::NoVacuum as u32);
+    // The planner answers with the candidate after it: absolute rank 1 + 1 = 2 next time.
+    c.plan(PlanStatus::Ok, 1, &plan_waypoints());
+    c.run_motion(Motion::Approach);
+    c.step(1_600 * MS);
+    c.run_motion(Motion::BackOut);
+    // Three ranked candidates, ranks 0 and 2 failed: rank 3 does not exist → new scan.
+    assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 2);
+    assert_eq!(c.picks.len(), 2);
+}
+
+#[test]
+fn vacuum_lost_while_carrying_finishes_the_motion_and_rescans() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    c.reach_approach();
+    c.run_motion(Motion::Approach);
+    c.robot.vacuum_ok = 1;
+    c.step(100 * MS);
+    assert_eq!(c.seq.state(), SequencerState::Transferring);
+    // One missing sample is not a loss (vacuum_loss_confirm 0.1 s).
+    c.robot.vacuum_ok = 0;
+    c.step(20 * MS);
+    c.robot.vacuum_ok = 1;
+    c.step(20 * MS);
+    assert!(c.failures().is_empty());
+    c.robot.vacuum_ok = 0;
+    c.step(20 * MS);
+    c.step(150 * MS);
+    assert_eq!(c.failures(), [PickFailure::VacuumLost]);
+    assert_eq!(c.picks.len(), 1);
+    assert_eq!(c.picks[0].failure, PickFailure::VacuumLost as u32);
+    // The planned transfer, release and retreat are finished (no unplanned motion).
+    assert_eq!(c.seq.state(), SequencerState::Transferring);
+    c.run_motion(Motion::Transfer);
+    c.step(600 * MS);
+    c.run_motion(Motion::Retreat);
+    assert_eq!(c.picks.len(), 1, "no success report for a lost parcel");
+    assert_eq!(c.seq.counters().picks, 0);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 2, "a new scan: the scene changed");
+}
+
+#[test]
+fn stale_answers_of_restarted_peers_are_ignored() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    // A list of a cloud acquired before the scan trigger (vision replaying its last one).
+    let (_, trigger) = c.scans[0];
+    let old = GraspListHeader {
+        stamp_ns: trigger - 5 * S,
+        cloud_stamp_ns: trigger - 6 * S,
+        cloud_sequence: 99,
+        candidates: 5,
+        ..GraspListHeader::default()
+    };
+    c.step_with(
+        10 * MS,
+        Inputs {
+            grasps: Some(&old),
+            ..Inputs::default()
+        },
+    );
+    assert_eq!(c.seq.state(), SequencerState::Scanning);
+    let v = c.vision(VisionStatus::Ok, 5);
+    // A ranked list of another cloud does not count.
+    let other = GraspListHeader {
+        cloud_sequence: v.cloud_sequence + 7,
+        candidates: 3,
+        ..v
+    };
+    c.step_with(
+        10 * MS,
+        Inputs {
+            ranked: Some(&other),
+            ..Inputs::default()
+        },
+    );
+    assert!(c.requests.is_empty());
+    c.ranked(&v, 3);
+    assert_eq!(c.requests.len(), 1);
+    // A plan answering another request (a restarted planner's, or an old one) is ignored.
+    let header = PickPlanHeader {
+        request_id: c.requests[0].request_id + 1000,
+        status: PlanStatus::Ok as u32,
+        waypoints: 7,
+        ..PickPlanHeader::default()
+    };
+    let wps = plan_waypoints();
+    c.step_with(
+        10 * MS,
+        Inputs {
+            plan: Some((&header, &wps)),
+            ..Inputs::default()
+        },
+    );
+    assert_eq!(c.seq.state(), SequencerState::Planning);
+    assert_eq!(c.seq.counters().stale, 1);
+    c.plan(PlanStatus::Ok, 0, &wps);
+    assert_eq!(c.seq.state(), SequencerState::Approaching);
+
+    // The motion generator restarts mid-path: its set-points show no path. The rest of the
+    // path (from the waypoint it was heading for) is sent again under a new id.
+    c.run_path(); // scan → pre-grasp done
+    let (h, _) = c.last_path();
+    assert_eq!(positions(&c.last_path().1), [GRASP]);
+    c.setpoint = JointSetpoint {
+        path_id: h.path_id,
+        state: MotionState::Moving as u32,
+        waypoint: 0,
+        ..JointSetpoint::default()
+    };
+    c.step(12 * MS);
+    c.setpoint = JointSetpoint::default(); // restarted: path 0, Idle
+    c.step(12 * MS);
+    let (h2, w2) = c.last_path();
+    assert!(h2.path_id > h.path_id);
+    assert_eq!(positions(&w2), [GRASP]);
+    assert_eq!(c.seq.counters().resends, 1);
+    // The old path's Done (replayed) does not complete the new one.
+    c.setpoint = JointSetpoint {
+        path_id: h.path_id,
+        state: MotionState::Done as u32,
+        ..JointSetpoint::default()
+    };
+    c.step(12 * MS);
+    assert_eq!(c.seq.state(), SequencerState::Approaching);
+    c.run_path();
+    assert_eq!(c.seq.state(), SequencerState::Gripping);
+}
+
+#[test]
+fn a_path_not_taken_up_is_resent_and_a_refused_approach_rescans() {
+    let mut c = Cell::new(config());
+    c.robot.position = [0.5, -1.0, 1.0, 0.0, 1.0, 0.0];
+    c.step(MS);
+    let (h, _) = c.last_path();
+    // The generator is not ready yet.
+    let refusal = PathRejection {
+        path_id: h.path_id,
+        reason: PathRejectReason::NotReady as u32,
+        ..PathRejection::default()
+    };
+    c.step_with(
+        10 * MS,
+        Inputs {
+            rejected: Some(&refusal),
+            ..Inputs::default()
+        },
+    );
+    assert_eq!(c.paths.len(), 1, "resent only after resend_after");
+    c.step(1_100 * MS);
+    assert_eq!(c.paths.len(), 2);
+    c.run_motion(Motion::ToScan);
+    c.step(400 * MS);
+    c.reach_approach();
+    // The generator refuses the approach (a waypoint out of range): a failed attempt and a
+    // new scan.
+    let (h, _) = c.last_path();
+    let refusal = PathRejection {
+        path_id: h.path_id,
+        reason: PathRejectReason::Waypoint as u32,
+        waypoint: 1,
+        ..PathRejection::default()
+    };
+    c.step_with(
+        10 * MS,
+        Inputs {
+            rejected: Some(&refusal),
+            ..Inputs::default()
+        },
+    );
+    assert_eq!(c.failures(), [PickFailure::PathRefused]);
+    assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+}
+
+#[test]
+fn stage_timeouts_fail_the_attempt_and_a_motion_timeout_stops() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    // No list within timeouts.scan (20 s).
+    c.step(19 * S);
+    assert!(c.failures().is_empty());
+    c.step(2 * S);
+    assert_eq!(c.failures(), [PickFailure::Timeout]);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 2);
+    // No ranked list within timeouts.rank (10 s).
+    c.vision(VisionStatus::Ok, 3);
+    c.step(11 * S);
+    assert_eq!(c.failures().len(), 2);
+    c.step(400 * MS);
+    // No plan within timeouts.plan (15 s); the late answer is then stale.
+    let v = c.vision(VisionStatus::Ok, 3);
+    c.ranked(&v, 1);
+    c.step(16 * S);
+    assert_eq!(c.failures().len(), 3);
+    assert_eq!(c.seq.state(), SequencerState::WaitingForOperator);
+    c.plan(PlanStatus::Ok, 0, &plan_waypoints());
+    assert_eq!(c.seq.state(), SequencerState::WaitingForOperator);
+
+    // A motion that never ends: Failed.
+    let mut c = Cell::new(config());
+    c.robot.position = [0.5, -1.0, 1.0, 0.0, 1.0, 0.0];
+    c.step(MS);
+    let (h, _) = c.last_path();
+    c.setpoint = JointSetpoint {
+        path_id: h.path_id,
+        state: MotionState::Moving as u32,
+        ..JointSetpoint::default()
+    };
+    c.step(30 * S);
+    assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+    c.step(31 * S);
+    assert_eq!(c.seq.state(), SequencerState::Failed);
+}
+
+#[test]
+fn vision_and_planner_failures_are_named_and_bad_plans_refused() {
+    let mut c = Cell::new(SequencerConfig {
+        max_failures: 10,
+        ..config()
+    });
+    c.reach_scan();
+    c.vision(VisionStatus::NotLocalised, 0);
+    c.step(400 * MS);
+    c.vision(VisionStatus::BadCloud, 0);
+    c.step(400 * MS);
+    let v = c.vision(VisionStatus::Ok, 3);
+    c.ranked(&v, 0);
+    c.step(400 * MS);
+    let v = c.vision(VisionStatus::Ok, 3);
+    c.ranked(&v, 2);
+    // A plan with a NaN waypoint, one without a retreat, one out of segment order.
+    let mut nan = plan_waypoints();
+    nan[2].position[3] = f64::NAN;
+    c.plan(PlanStatus::Ok, 0, &nan);
+    c.step(400 * MS);
+    let v = c.vision(VisionStatus::Ok, 3);
+    c.ranked(&v, 2);
+    let short = &plan_waypoints()[..6];
+    c.plan(PlanStatus::Ok, 0, short);
+    c.step(400 * MS);
+    let v = c.vision(VisionStatus::Ok, 3);
+    c.ranked(&v, 2);
+    let mut order = plan_waypoints();
+    order.swap(2, 4);
+    c.plan(PlanStatus::Ok, 0, &order);
+    c.step(400 * MS);
+    let v = c.vision(VisionStatus::Ok, 3);
+    c.ranked(&v, 2);
+    c.plan(PlanStatus::NoCandidates, 0, &[]);
+    use PickFailure::*;
+    assert_eq!(
+        c.failures(),
+        [
+            NotLocalised,
+            NoGrasp,
+            NoReachableGrasp,
+            NoPath,
+            NoPath,
+            NoPath,
+            NoReachableGrasp
+        ]
+    );
+    assert!(c.paths.is_empty(), "nothing moved");
+}
+
+#[test]
+fn a_fatal_robot_fault_stops_the_cycle() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    c.reach_approach();
+    c.robot.faults = robot_faults::SETPOINT_TIMEOUT;
+    c.step(12 * MS);
+    assert_eq!(
+        c.seq.state(),
+        SequencerState::Approaching,
+        "not a fatal bit"
+    );
+    c.robot.faults = robot_faults::COLLISION;
+    c.step(12 * MS);
+    assert_eq!(c.seq.state(), SequencerState::Failed);
+    assert_eq!(c.failures(), [PickFailure::RobotFault]);
+    c.step(S);
+    assert_eq!(c.failures().len(), 1);
+}
+
+#[test]
+fn max_picks_ends_the_job() {
+    let mut c = Cell::new(SequencerConfig {
+        max_picks: Some(2),
+        ..config()
+    });
+    c.reach_scan();
+    for n in 1..=2u64 {
+        c.reach_approach();
+        c.run_motion(Motion::Approach);
+        c.robot.vacuum_ok = 1;
+        c.step(100 * MS);
+        c.run_motion(Motion::Transfer);
+        c.robot.vacuum_ok = 0;
+        c.step(600 * MS);
+        c.run_motion(Motion::Retreat);
+        assert_eq!(c.seq.counters().picks, n);
+        if n == 1 {
+            c.step(400 * MS);
+        }
+    }
+    assert_eq!(c.seq.state(), SequencerState::Done);
+    assert_eq!(c.scans.len(), 2);
+    assert_eq!(
+        c.picks.iter().map(|p| p.attempt).collect::<Vec<_>>(),
+        [1, 2]
+    );
+}
+
+#[test]
+fn long_segments_are_split_for_the_motion_generator() {
+    let mut c = Cell::new(SequencerConfig {
+        max_path_waypoints: 2,
+        ..config()
+    });
+    c.reach_scan();
+    let v = c.vision(VisionStatus::Ok, 1);
+    c.ranked(&v, 1);
+    use PickSegment::*;
+    let mut wps = plan_waypoints();
+    // Five blended waypoints before the pre-grasp.
+    let mid: Vec<PlanWaypoint> = (0..5)
+        .map(|i| {
+            let mut q = SCAN;
+            q[0] = 0.02 * f64::from(i);
+            wp(q, Approach, 0)
+        })
+        .collect();
+    wps.splice(1..1, mid);
+    c.plan(PlanStatus::Ok, 0, &wps);
+    let n = c.run_motion(Motion::Approach);
+    // 6 blended + pre (stop) = 7 waypoints in pieces of ≤ 2, then the grasp.
+    assert_eq!(n, 5);
+    assert!(c.paths.iter().all(|(_, w)| w.len() <= 2));
+}
+
+#[test]
+fn config_errors_name_the_field() {
+    let field = |f: &dyn Fn(&mut SequencerConfig)| {
+        let mut c = SequencerConfig::default();
+        f(&mut c);
+        c.validate().unwrap_err().field
+    };
+    assert_eq!(field(&|c| c.scan_pose[2] = f64::NAN), "scan_pose[2]");
+    assert_eq!(field(&|c| c.max_failures = 0), "max_failures");
+    assert_eq!(field(&|c| c.speed_scale = 1.5), "speed_scale");
+    assert_eq!(field(&|c| c.vacuum_build_up = 0.0), "vacuum_build_up");
+    assert_eq!(field(&|c| c.timeouts.plan = 1.0), "timeouts.plan");
+    assert_eq!(
+        field(&|c| c.timeouts.operator = Some(-1.0)),
+        "timeouts.operator"
+    );
+    assert_eq!(field(&|c| c.max_picks = Some(0)), "max_picks");
+    assert!(Sequencer::new(SequencerConfig::default(), 1).is_ok());
+    let d = kiste_realtime::runner::describe::<kiste_sequencer::SequencerComponent>();
+    let names: Vec<&str> = d.ports.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "robot",
+            "setpoint",
+            "rejected",
+            "grasps",
+            "ranked",
+            "plan",
+            "operator",
+            "scan",
+            "plan_request",
+            "path",
+            "vacuum",
+            "events",
+            "picks",
+            "help"
+        ]
+    );
+}
