@@ -386,6 +386,29 @@ impl CloudIndex {
         )
     }
 
+    /// Stores caller-supplied normals, one per point (e.g. those of a larger scan this
+    /// cloud was cut from: a subset's own PCA would see cut-off neighbourhoods at its
+    /// border). Errors on a length mismatch or a non-finite normal.
+    pub fn with_given_normals(mut self, normals: Vec<Vector3<f32>>) -> Result<Self, VisionError> {
+        if normals.len() != self.points.len() {
+            return Err(VisionError::Degenerate {
+                cloud: "normals",
+                reason: format!("{} normals for {} points", normals.len(), self.points.len()),
+            });
+        }
+        if let Some(index) = normals
+            .iter()
+            .position(|n| !n.iter().all(|c| c.is_finite()))
+        {
+            return Err(VisionError::NonFinitePoint {
+                cloud: "normals",
+                index,
+            });
+        }
+        self.normals = Some(normals);
+        Ok(self)
+    }
+
     /// The cloud's points.
     pub fn points(&self) -> &[Point3<f32>] {
         &self.points

@@ -54,12 +54,14 @@
 
 pub mod bench;
 pub mod cloud;
+pub mod component;
 pub mod config;
 pub mod container;
 pub mod error;
 pub mod icp;
 pub mod local;
 pub mod parallel;
+pub mod pipeline;
 pub mod suction;
 pub mod synthetic;
 pub mod two_finger;

@@ -66,6 +66,11 @@ pub struct LocaliseParams {
     pub inlier_plane_distance: f64,
     /// Fail if the best hypothesis explains fewer model points than this share.
     pub min_inlier_fraction: f64,
+    /// Coarse scans: the inlier distance, the pre-score distance and every ICP stage's
+    /// rejection distance are raised to at least this multiple of the scan's point
+    /// spacing (median nearest-neighbour distance), and the plane tolerance to a third of
+    /// the raised inlier distance; 0 keeps the configured values whatever the scan.
+    pub spacing_factor: f64,
     /// Threads for evaluating hypotheses (0 = all cores).
     pub threads: usize,
 }
@@ -108,6 +113,7 @@ impl Default for LocaliseParams {
             inlier_distance: 0.012,
             inlier_plane_distance: 0.004,
             min_inlier_fraction: 0.3,
+            spacing_factor: 1.5,
             threads: 0,
         }
     }
@@ -447,6 +453,49 @@ fn inlier_fraction(
     hits as f64 / model.points.len().max(1) as f64
 }
 
+/// Median nearest-neighbour distance of (up to 2,000 evenly spread) scan points: the
+/// scan's point spacing (m); `None` for fewer than two points.
+pub fn scan_spacing(scan: &CloudIndex) -> Option<f64> {
+    if scan.len() < 2 {
+        return None;
+    }
+    let step = scan.len().div_ceil(2000).max(1);
+    let mut d: Vec<f64> = (0..scan.len())
+        .step_by(step)
+        .filter_map(|i| {
+            scan.nearest_k(&scan.point(i), 2)
+                .get(1)
+                .map(|n| n.distance_squared.sqrt())
+        })
+        .filter(|v| v.is_finite())
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    let mid = d.len() / 2;
+    d.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    Some(d[mid])
+}
+
+/// `params` with the distances raised for a scan of point spacing `spacing` (see
+/// [`LocaliseParams::spacing_factor`]).
+pub fn adapted_to_spacing(params: &LocaliseParams, spacing: f64) -> LocaliseParams {
+    let mut p = params.clone();
+    if !(params.spacing_factor > 0.0 && spacing.is_finite()) {
+        return p;
+    }
+    let d = params.spacing_factor * spacing;
+    if d > p.inlier_distance {
+        p.inlier_distance = d;
+        p.inlier_plane_distance = p.inlier_plane_distance.max(d / 3.0);
+    }
+    p.prescore_distance = p.prescore_distance.max(2.0 * d);
+    for s in &mut p.stages {
+        s.rejection.max_distance = s.rejection.max_distance.max(d);
+    }
+    p
+}
+
 /// Localises `container` in `scan`: global initialisation (restricted by `guess`, if
 /// given), ICP refinement of every hypothesis, best by explained model points.
 ///
@@ -473,6 +522,8 @@ pub fn localise(
             need: model.points.len().min(100),
         });
     }
+    let adapted = scan_spacing(scan).map(|sp| adapted_to_spacing(params, sp));
+    let params = adapted.as_ref().unwrap_or(params);
     let coarse_model = model.subsampled(params.coarse_model_step);
     let mut hypotheses = global_initialisation(scan, container, model, guess, params)?;
     if hypotheses.len() > params.icp_hypotheses {

@@ -7,13 +7,17 @@
 //! right (seen from the front), y into the container (depth), z up. The inside spans
 //! x ∈ [−w/2, w/2], y ∈ [0, d], z ∈ [0, h] for `inner_size` (w, d, h).
 
+mod cell;
 mod clip;
 mod geometry;
 mod localise;
 
+pub use cell::{CellContainer, VisionExtras, vision_in_cell_frame};
 pub use clip::{ClipVolume, Clipped};
 pub use geometry::{ContainerModel, Cuboid};
-pub use localise::{ContainerFit, LocaliseParams, global_initialisation, localise};
+pub use localise::{
+    ContainerFit, LocaliseParams, adapted_to_spacing, global_initialisation, localise, scan_spacing,
+};
 
 use std::path::Path;
 
