@@ -4,6 +4,8 @@
 
 mod common;
 
+use std::time::Duration;
+
 use common::{Sandbox, port_count, shm_files};
 
 const VARIANTS: [&str; 3] = ["laser", "pmd", "replay"];
@@ -121,4 +123,67 @@ fn all_variants_validate() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
+}
+
+/// `kiste swap` replaces the running laser scanner by a replay and then by the PMD camera:
+/// the consumer is never restarted, keeps judging clouds from each new sensor, and the swap
+/// reports its gap in data.
+#[test]
+fn the_sensor_is_swapped_at_run_time_without_restarting_the_consumer() {
+    let mut sb = Sandbox::new("sw-live");
+    let name = "sw-live";
+    let d = sb.deploy_bg(
+        std::path::Path::new(&file("laser")),
+        &["--name", name, "--quiet"],
+    );
+    let accepted = |s: &serde_json::Value| port_count(s, "check", "accepted", "sent");
+    let before = sb.wait_status(name, Duration::from_secs(60), "laser clouds", |s| {
+        accepted(s) >= 2
+    });
+    let check_pid = before["components"]["check"]["pid"].as_u64();
+    let scene_pid = before["components"]["scene"]["pid"].as_u64();
+    assert!(check_pid.is_some(), "{before:#}");
+
+    let replay = sb.file(
+        "replay.ron",
+        "(path: \"configs/clouds/reference-scene-laser.ply\", sensor_id: \"laser\")",
+    );
+    let pmd = sb.file(
+        "pmd.ron",
+        "(scene: \"configs/cells/reference-scene.ron\", sensor: \"configs/sensors/pmd-flange.ron\", \
+         flange: Some((xyz: (2.0, 0.0, 2.4), rpy: Some((3.14159265, 0.0, 0.0)))))",
+    );
+    let mut last = before;
+    for (new_type, config) in [("cloud-replay", &replay), ("pmd-camera", &pmd)] {
+        let out = sb.run(&[
+            "swap",
+            name,
+            "sensor",
+            "--type",
+            new_type,
+            "--config",
+            config.to_str().unwrap(),
+        ]);
+        let msg = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(
+            out.status.success(),
+            "swap to {new_type}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(msg.contains(&format!("to '{new_type}'")), "{msg}");
+        assert!(msg.contains("'check.cloud' longest gap"), "{msg}");
+        let seen = accepted(&last);
+        let after = sb.wait_status(name, Duration::from_secs(60), new_type, |s| {
+            accepted(s) >= seen + 2
+        });
+        assert_eq!(after["components"]["check"]["pid"].as_u64(), check_pid);
+        assert_eq!(after["components"]["scene"]["pid"].as_u64(), scene_pid);
+        assert_eq!(after["components"]["sensor"]["type"], new_type, "{after:#}");
+        assert_eq!(port_count(&after, "check", "rejected", "sent"), 0);
+        last = after;
+    }
+    assert!(sb.run(&["stop", name]).status.success());
+    sb.wait(d, Duration::from_secs(30));
+    let prefix = format!("ks_{name}_");
+    assert!(shm_files(&prefix).is_empty(), "{:?}", shm_files(&prefix));
 }
