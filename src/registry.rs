@@ -20,7 +20,6 @@ pub fn builtin_types() -> Vec<ComponentType> {
         ComponentType::of::<kiste_sensors::component_camera::RgbCameraComponent>(),
         ComponentType::of::<kiste_sensors::component_check::CloudCheckComponent>(),
         ComponentType::of::<kiste_vision::component::VisionComponent>(),
-        ComponentType::of::<kiste_vision::component::VisionComponent>(),
         ComponentType::of::<kiste_motion_generator::component::MotionGeneratorComponent>(),
         ComponentType::of::<kiste_path_source::PathSourceComponent>(),
         ComponentType::of::<kiste_robot_sim::component::RobotSimComponent>(),
