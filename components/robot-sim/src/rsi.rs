@@ -5,8 +5,8 @@
 use crate::config::RsiControllerConfig;
 use crate::robot::{RobotState, SimRobot};
 use kiste_rsi_driver::{
-    ConfigError, DigitalOutput, MalformedCounts, ParseError, RobFrame, RobWriter, SenFrame,
-    SenParser, WriteError,
+    ConfigError, DigitalInput, DigitalOutput, MalformedCounts, ParseError, RobFrame, RobWriter,
+    SenFrame, SenParser, WriteError,
 };
 use std::sync::Arc;
 
@@ -129,6 +129,8 @@ pub enum CycleOutcome {
 #[derive(Debug, Clone)]
 pub struct RsiController {
     writer: RobWriter,
+    /// The vacuum switch's input word in `<Rob>`, if configured.
+    digital_input: Option<DigitalInput>,
     parser: SenParser,
     digital_output: Option<DigitalOutput>,
     timeout: u32,
@@ -151,6 +153,7 @@ impl RsiController {
         config.validate("rsi config")?;
         Ok(Self {
             writer: RobWriter::new(&config.rob),
+            digital_input: config.rob.digital_input.clone(),
             parser: SenParser::new(&config.sen),
             digital_output: config.sen.digital_output.clone(),
             timeout: config.timeout,
@@ -219,6 +222,10 @@ impl RsiController {
             setpoint: self.send_setpoint.then_some(robot.commanded),
             cartesian: self.cartesian.as_ref().map(|fk| fk.pose(&robot.position)),
             delay: Some(self.counters.late),
+            digital_input: self
+                .digital_input
+                .as_ref()
+                .map(|i| i.word(robot.vacuum.vacuum_ok)),
         };
         let n = self.writer.write(&frame, buf)?;
         self.ipoc = Some(ipoc);

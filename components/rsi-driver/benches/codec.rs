@@ -25,6 +25,7 @@ fn main() {
         setpoint: Some([0.1, -1.5, 1.4, 0.2, 1.1, -0.3]),
         cartesian: Some([1.75, 0.1, 1.895, 0.1, 1.5, 0.0]),
         delay: Some(0),
+        digital_input: None,
     };
     let mut buf = [0u8; DATAGRAM_CAPACITY];
     let writer = RobWriter::new(&RobElements::default());

@@ -526,7 +526,10 @@ impl RsiDriverComponent {
             commanded: frame.setpoint.unwrap_or(*target),
             faults: shaper.faults(),
             vacuum_on: u32::from(self.vacuum_on),
-            vacuum_ok: 0,
+            vacuum_ok: match (&self.config.rsi.rob.digital_input, frame.digital_input) {
+                (Some(input), Some(word)) => u32::from(input.vacuum_ok(word)),
+                _ => 0,
+            },
             enabled: u32::from(self.follower.active() && shaper.faults() == 0),
             limit_violations: counters.rejected,
             setpoint_timeouts: counters.losses,

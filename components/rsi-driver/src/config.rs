@@ -22,6 +22,9 @@ pub struct RobElements {
     pub delay: String,
     /// Interpolation-cycle counter as text content (`IPOC`); required.
     pub ipoc: String,
+    /// Digital input word carrying the vacuum switch (vacuum-ok); `None`: not sent, and the
+    /// driver reports `vacuum_ok = 0`.
+    pub digital_input: Option<DigitalInput>,
 }
 
 impl Default for RobElements {
@@ -32,7 +35,44 @@ impl Default for RobElements {
             cartesian: "RIst".into(),
             delay: "Delay".into(),
             ipoc: "IPOC".into(),
+            digital_input: None,
         }
+    }
+}
+
+/// A digital input word carried in `<Rob>` (the controller's inputs, e.g. `DiI`), and which
+/// bit of it is the vacuum switch: on a real cell the gripper's vacuum sensor is wired to a
+/// controller input, and RSI's SEND section forwards it.
+///
+/// ```
+/// use kiste_rsi_driver::config::DigitalInput;
+/// let input = DigitalInput { element: "DiI".into(), vacuum_ok_bit: 2 };
+/// assert_eq!(input.word(true), 4);
+/// assert!(input.vacuum_ok(5) && !input.vacuum_ok(3));
+/// ```
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DigitalInput {
+    /// Element name, e.g. `DiI`; its text content is the input word in decimal.
+    pub element: String,
+    /// Bit of the word that is set while the vacuum has built up (0..=63).
+    #[serde(default)]
+    pub vacuum_ok_bit: u8,
+}
+
+impl DigitalInput {
+    /// The input word for a vacuum switch state.
+    pub fn word(&self, vacuum_ok: bool) -> u64 {
+        if vacuum_ok {
+            1u64 << self.vacuum_ok_bit
+        } else {
+            0
+        }
+    }
+
+    /// Whether `word` reports the vacuum built up.
+    pub fn vacuum_ok(&self, word: u64) -> bool {
+        word & (1u64 << self.vacuum_ok_bit) != 0
     }
 }
 
@@ -206,6 +246,23 @@ impl RobElements {
                     origin,
                     &format!("{prefix}.{field}"),
                     &format!("element name {name:?} is used twice"),
+                ));
+            }
+        }
+        if let Some(input) = &self.digital_input {
+            check_name(origin, prefix, "digital_input.element", &input.element)?;
+            if fields.iter().any(|(_, other)| **other == input.element) {
+                return Err(ConfigError::invalid(
+                    origin,
+                    &format!("{prefix}.digital_input.element"),
+                    &format!("element name {:?} is used twice", input.element),
+                ));
+            }
+            if input.vacuum_ok_bit > 63 {
+                return Err(ConfigError::invalid(
+                    origin,
+                    &format!("{prefix}.digital_input.vacuum_ok_bit"),
+                    "must be in 0..=63",
                 ));
             }
         }

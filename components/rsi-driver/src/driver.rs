@@ -357,6 +357,7 @@ mod tests {
             setpoint: Some(actual),
             cartesian: None,
             delay: Some(0),
+            digital_input: None,
         };
         let n = RobWriter::new(&Default::default())
             .write(&frame, &mut buf)

@@ -104,6 +104,8 @@ pub enum Element {
     Correction,
     /// Digital output word in a `<Sen>` (`DiO`, ...).
     DigitalOutput,
+    /// Digital input word in a `<Rob>` (`DiI`, ...).
+    DigitalInput,
     /// `<Stop>` in a `<Sen>`.
     Stop,
 }
@@ -120,6 +122,7 @@ impl Element {
             Self::Ipoc => "IPOC element",
             Self::Correction => "correction element",
             Self::DigitalOutput => "digital-output element",
+            Self::DigitalInput => "digital-input element",
             Self::Stop => "Stop element",
         }
     }

@@ -53,7 +53,9 @@ pub mod units;
 mod write;
 mod xml;
 
-pub use config::{ConfigError, DigitalOutput, DriverConfig, RobElements, SenElements};
+pub use config::{
+    ConfigError, DigitalInput, DigitalOutput, DriverConfig, RobElements, SenElements,
+};
 pub use driver::{
     DATAGRAM_CAPACITY, DatagramOutcome, DriverCounters, ReplyError, RsiDriver, TargetError,
 };

@@ -26,6 +26,8 @@ pub struct RobFrame {
     pub cartesian: Option<[f64; 6]>,
     /// The controller's late-answer counter (`Delay D=".."`), if sent.
     pub delay: Option<u64>,
+    /// The digital input word (`DiI`, configured in [`RobElements::digital_input`]), if sent.
+    pub digital_input: Option<u64>,
 }
 
 /// Parses `<Rob>` datagrams with configured element names. Holds only the names; parsing
@@ -52,6 +54,7 @@ impl RobParser {
         let mut frame = RobFrame::default();
         let (mut has_actual, mut has_ipoc) = (false, false);
         let (mut has_setpoint, mut has_cartesian, mut has_delay) = (false, false, false);
+        let mut has_input = false;
         xml::walk_children(&mut scanner, &root, |scanner, child| {
             let name = child.name;
             if name == names.actual_axis.as_bytes() {
@@ -78,6 +81,18 @@ impl RobParser {
                     Element::Delay,
                     "D",
                 )?);
+            } else if names
+                .digital_input
+                .as_ref()
+                .is_some_and(|i| i.element.as_bytes() == name)
+            {
+                xml::first_time(&mut has_input, child.at, Element::DigitalInput)?;
+                let (text, at) = xml::text_content(scanner, name, child.empty, child.at)
+                    .map_err(|e| e.in_element(Element::DigitalInput))?;
+                frame.digital_input = Some(
+                    xml::parse_u64(text, at).map_err(|e| e.in_element(Element::DigitalInput))?,
+                );
+                return Ok(true);
             } else if name == names.ipoc.as_bytes() {
                 xml::first_time(&mut has_ipoc, child.at, Element::Ipoc)?;
                 let (text, at) = xml::text_content(scanner, name, child.empty, child.at)
@@ -165,6 +180,15 @@ impl RobWriter {
             out.bytes(b" D=\"")?;
             out.u64(delay)?;
             out.bytes(b"\"/>")?;
+        }
+        if let (Some(input), Some(word)) = (&self.names.digital_input, frame.digital_input) {
+            out.bytes(b"<")?;
+            out.str(&input.element)?;
+            out.bytes(b">")?;
+            out.u64(word)?;
+            out.bytes(b"</")?;
+            out.str(&input.element)?;
+            out.bytes(b">")?;
         }
         out.bytes(b"<")?;
         out.str(&self.names.ipoc)?;
@@ -366,6 +390,7 @@ mod tests {
             setpoint: Some([0.11, -1.21, 1.31, -0.41, 0.51, -3.01]),
             cartesian: Some([1.75, -0.25, 1.895, 0.1, 1.2, -3.1]),
             delay: Some(5),
+            digital_input: None,
         };
         let mut buf = [0u8; 1024];
         let n = RobWriter::new(&RobElements::default())
@@ -380,6 +405,43 @@ mod tests {
             let ctol = if i < 3 { 0.5e-7 + 1e-12 } else { tol };
             assert!((back.cartesian.unwrap()[i] - frame.cartesian.unwrap()[i]).abs() <= ctol);
         }
+    }
+
+    #[test]
+    fn the_digital_input_word_travels_only_when_configured() {
+        let names = RobElements {
+            digital_input: Some(crate::config::DigitalInput {
+                element: "DiI".into(),
+                vacuum_ok_bit: 1,
+            }),
+            ..RobElements::default()
+        };
+        let frame = RobFrame {
+            ipoc: 3,
+            digital_input: Some(names.digital_input.as_ref().unwrap().word(true)),
+            ..RobFrame::default()
+        };
+        let mut buf = [0u8; 512];
+        let n = RobWriter::new(&names).write(&frame, &mut buf).unwrap();
+        let text = std::str::from_utf8(&buf[..n]).unwrap();
+        assert!(text.contains("<DiI>2</DiI>"), "{text}");
+        let back = RobParser::new(&names).parse(&buf[..n]).unwrap();
+        assert_eq!(back.digital_input, Some(2));
+        // a parser without the element configured ignores it
+        assert_eq!(parser().parse(&buf[..n]).unwrap().digital_input, None);
+        // a malformed word is an error naming the element
+        let bad = text.replace("<DiI>2</DiI>", "<DiI>x</DiI>");
+        let e = RobParser::new(&names).parse(bad.as_bytes()).unwrap_err();
+        assert_eq!(e.element, Some(Element::DigitalInput), "{e}");
+        // and a configured name that collides with another element is refused
+        let clash = RobElements {
+            digital_input: Some(crate::config::DigitalInput {
+                element: "IPOC".into(),
+                vacuum_ok_bit: 0,
+            }),
+            ..RobElements::default()
+        };
+        assert!(clash.validate("t.ron", "rob").is_err());
     }
 
     #[test]

@@ -88,6 +88,7 @@ fn codec_driver_and_socket_paths_do_not_allocate() {
             setpoint: Some([0.0; 6]),
             cartesian: Some([1.0, 0.0, 1.5, 0.0, 1.5, 0.0]),
             delay: Some(0),
+            digital_input: None,
         };
         let n = rob_writer.write(&frame, &mut rob).unwrap();
         let parsed = rob_parser.parse(&rob[..n]).unwrap();

@@ -108,6 +108,7 @@ fn configured_names_are_used_on_both_sides() {
         cartesian: "PosAct".into(),
         delay: "Late".into(),
         ipoc: "IPOC".into(),
+        digital_input: None,
     };
     let mut config = DriverConfig::new("127.0.0.1".parse().unwrap());
     config.rob = rob_names.clone();
@@ -126,6 +127,7 @@ fn configured_names_are_used_on_both_sides() {
         setpoint: Some([0.1; 6]),
         cartesian: Some([1.0, 2.0, 3.0, 0.1, 0.2, 0.3]),
         delay: Some(2),
+        digital_input: None,
     };
     let mut buf = [0u8; 1024];
     let n = RobWriter::new(&rob_names).write(&frame, &mut buf).unwrap();
