@@ -35,13 +35,18 @@
 
 #![warn(missing_docs)]
 
+pub mod bench;
+pub mod component;
 pub mod path;
+pub mod pick;
 pub mod rrt;
 pub mod space;
 
 pub use path::{
     ShortcutStats, densify, path_free, path_length, remove_redundant, shortcut, simplify_collinear,
 };
+pub use component::{PlannerComponent, PlannerConfig};
+pub use pick::{CandidateFailure, Checker, PickFailure, PickParams, PickPlan, PickPlanner};
 pub use rrt::{RrtError, RrtParams, RrtPath, rrt_connect};
 pub use space::{
     Bounds, DOF, StateValidity, distance, intervals, lerp, max_abs_diff, motion_free_by_sampling,

@@ -1,0 +1,325 @@
+//! The planner benchmark in the reference cell (`kiste bench planner`): grasp queries on the
+//! visible top faces of the settled ground-truth parcels, checked against a snapshot built by
+//! the collision model from a simulated top-down scan of the same scene.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use kiste_collision_model::{HierarchyParams, ToolGeometry, build_contents};
+use kiste_interfaces::picking::{GraspCandidate, GraspKind};
+use kiste_robot_model::Joints;
+use kiste_scene::{CellDescription, ObjectKind, Ray, Scene};
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use serde::Serialize;
+
+use crate::pick::{PickParams, PickPlan, PickPlanner};
+
+/// Order statistics of one quantity.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Stats {
+    /// Median.
+    pub median: f64,
+    /// 99th percentile (nearest rank).
+    pub p99: f64,
+    /// Mean.
+    pub mean: f64,
+    /// Largest value.
+    pub max: f64,
+}
+
+impl Stats {
+    /// Statistics of `v` (all zero for an empty slice).
+    pub fn of(v: &[f64]) -> Stats {
+        if v.is_empty() {
+            return Stats::default();
+        }
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        let rank = |p: f64| s[((p * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
+        Stats {
+            median: rank(0.5),
+            p99: rank(0.99),
+            mean: s.iter().sum::<f64>() / s.len() as f64,
+            max: s[s.len() - 1],
+        }
+    }
+}
+
+/// What `kiste bench planner` prints (JSON).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PlannerBenchReport {
+    /// Queries planned.
+    pub total: usize,
+    /// Queries with a pick plan.
+    pub solved: usize,
+    /// Queries solved with one of the three grasps on their primary face.
+    pub solved_primary_face: usize,
+    /// The seed of the query generator and the planner.
+    pub seed: u64,
+    /// Budget per query, s.
+    pub budget_s: f64,
+    /// Parcels of the scene whose top face the scan sees (grasp targets).
+    pub visible_parcels: usize,
+    /// Points of the simulated scan, and snapshot boxes built from them.
+    pub scan_points: usize,
+    /// Leaves of the snapshot.
+    pub snapshot_boxes: usize,
+    /// Time from the request to a complete raw plan (all segments), s.
+    pub time_to_first_solution_s: Stats,
+    /// Whole planning time including shortcutting, s.
+    pub planning_s: Stats,
+    /// Joint-space path length of the whole pick before shortcutting, rad.
+    pub length_before_shortcut_rad: Stats,
+    /// ... and after.
+    pub length_after_shortcut_rad: Stats,
+    /// Mean relative reduction of the length by shortcutting, percent.
+    pub shortcut_reduction_percent: f64,
+    /// Waypoints per plan.
+    pub waypoints: Stats,
+    /// Candidates tried per solved query.
+    pub candidates_tried: Stats,
+    /// Unsolved queries: index and the failure of each tried candidate.
+    pub failures: Vec<String>,
+}
+
+/// The benchmark world: the planner with the scanned snapshot applied, the scene, and the
+/// visible parcels' top faces.
+pub struct BenchWorld {
+    /// Planner with the snapshot of the simulated scan.
+    pub planner: PickPlanner,
+    /// The ground-truth scene.
+    pub scene: Scene,
+    /// Visible top faces: (parcel index, face centre pose with z = outward normal, half sizes
+    /// of the face along its x and y).
+    pub faces: Vec<(usize, Isometry3<f64>, [f64; 2])>,
+    /// Points of the simulated scan.
+    pub scan_points: usize,
+    /// Snapshot leaves.
+    pub boxes: usize,
+}
+
+/// Loads the cell file (with settled parcels), scans it top-down on a 1 cm grid, builds the
+/// snapshot with the collision model and sets it on a KR 150 pick planner.
+pub fn bench_world(cell_file: &Path, params: PickParams) -> Result<BenchWorld, String> {
+    let desc = CellDescription::load(cell_file).map_err(|e| e.to_string())?;
+    bench_world_from(&desc, ToolGeometry::suction_cup_60(), params)
+}
+
+/// [`bench_world`] for a loaded cell description.
+pub fn bench_world_from(
+    desc: &CellDescription,
+    tool: ToolGeometry,
+    params: PickParams,
+) -> Result<BenchWorld, String> {
+    let scene = Scene::load(desc).map_err(|e| e.to_string())?;
+    let mut planner = PickPlanner::for_cell(desc, tool, params)
+        .map_err(|e| e.to_string())?;
+    let container = scene.container().clone();
+    let c = container.pose;
+    let (sx, sy) = (container.inner_size.x, container.inner_size.y);
+    let mut points = Vec::new();
+    let step = 0.01;
+    let (nx, ny) = ((sx / step) as usize, (sy / step) as usize);
+    for i in 0..=nx {
+        for j in 0..=ny {
+            let local = Point3::new(-sx / 2.0 + i as f64 * step, -sy / 2.0 + j as f64 * step, 3.0);
+            let origin = c * local;
+            let ray = Ray::new(origin, -Vector3::z(), 5.0);
+            if let Some(hit) = scene.cast_ray(&ray) {
+                points.push(hit.point);
+            }
+        }
+    }
+    let (boxes, _) = build_contents(&points, &container, &HierarchyParams::default());
+    planner.set_snapshot_boxes(&boxes);
+
+    let mut faces = Vec::new();
+    for (k, p) in scene.parcels().iter().enumerate() {
+        let r = p.pose.rotation.to_rotation_matrix();
+        let axes = [r * Vector3::x(), r * Vector3::y(), r * Vector3::z()];
+        // The face with the most upward outward normal.
+        let (mut best, mut sign, mut up) = (0, 1.0, f64::MIN);
+        for (a, axis) in axes.iter().enumerate() {
+            for s in [1.0, -1.0] {
+                if s * axis.z > up {
+                    (best, sign, up) = (a, s, s * axis.z);
+                }
+            }
+        }
+        let n = axes[best] * sign;
+        let centre = p.pose * Point3::from(Vector3::ith(best, sign * p.size[best] / 2.0));
+        let (u, v) = ((best + 1) % 3, (best + 2) % 3);
+        let half = [p.size[u] / 2.0, p.size[v] / 2.0];
+        let x = axes[u];
+        let y = n.cross(&x);
+        let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, n]));
+        let face = Isometry3::from_parts(centre.coords.into(), UnitQuaternion::from_rotation_matrix(&rot));
+        // Visible: a ray from above hits this parcel at the face centre.
+        let ray = Ray::new(centre + Vector3::z() * 3.0, -Vector3::z(), 5.0);
+        let visible = matches!(scene.cast_ray(&ray), Some(h)
+            if h.object == ObjectKind::Parcel(p.id) && (h.point - centre).norm() < 0.01);
+        if visible && half[0] > 0.045 && half[1] > 0.045 {
+            faces.push((k, face, half));
+        }
+    }
+    Ok(BenchWorld {
+        planner,
+        scene,
+        faces,
+        scan_points: points.len(),
+        boxes: boxes.len(),
+    })
+}
+
+/// A suction grasp on `face` at offset (`du`, `dv`) from its centre (m), rotated by `yaw`
+/// about the face normal; z points into the surface.
+pub fn grasp_on_face(face: &Isometry3<f64>, du: f64, dv: f64, yaw: f64, id: u32) -> GraspCandidate {
+    let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let spin = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+    let point = face * Point3::new(du, dv, 0.0);
+    let pose = Isometry3::from_parts(point.coords.into(), face.rotation * flip * spin);
+    GraspCandidate {
+        id,
+        kind: GraspKind::Suction as u32,
+        pose: kiste_scene::component::pose_to_msg(&pose),
+        coverage: 1.0,
+        ..Default::default()
+    }
+}
+
+/// Random visible-face grasps: `n` candidates on one face, offsets keeping the 60 mm cup
+/// 15 mm inside the face's edges, yaw about the normal turned towards the robot's wrist
+/// (the cup is round, so the yaw is free: the one with the smallest wrist rotation is kept
+/// first) plus random variation.
+pub fn random_candidates(
+    face: &Isometry3<f64>,
+    half: [f64; 2],
+    n: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<GraspCandidate> {
+    (0..n)
+        .map(|i| {
+            let mu = (half[0] - 0.045).max(0.0);
+            let mv = (half[1] - 0.045).max(0.0);
+            let du = if mu > 0.0 { rng.random_range(-mu..=mu) } else { 0.0 };
+            let dv = if mv > 0.0 { rng.random_range(-mv..=mv) } else { 0.0 };
+            // Align the grasp's x with the world's radial direction from the robot (how the
+            // wrist naturally meets a surface in front of it), then vary.
+            let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+            let r0 = face.rotation * flip;
+            let point = face * Point3::new(du, dv, 0.0);
+            let radial = Vector3::new(point.x, point.y, 0.0).normalize();
+            let gx = r0 * Vector3::x();
+            let gy = r0 * Vector3::y();
+            let yaw0 = radial.dot(&gy).atan2(radial.dot(&gx));
+            let yaw = yaw0 + rng.random_range(-0.5..=0.5);
+            grasp_on_face(face, du, dv, yaw, i as u32)
+        })
+        .collect()
+}
+
+/// Runs `queries` pick queries from the scan pose or a random free start near it, `budget_s`
+/// each. Every query is a ranked list the way the strategy writes one: three grasps on the
+/// query's primary face (faces in turn), then one grasp on every other visible face in random
+/// order; the planner takes the first candidate with a complete pick.
+pub fn run_bench(
+    cell_file: &Path,
+    queries: usize,
+    seed: u64,
+    budget_s: f64,
+) -> Result<(PlannerBenchReport, Vec<PickPlan>), String> {
+    let desc = CellDescription::load(cell_file).map_err(|e| e.to_string())?;
+    run_bench_in(&desc, ToolGeometry::suction_cup_60(), queries, seed, budget_s)
+}
+
+/// [`run_bench`] for a loaded cell and a gripper geometry.
+pub fn run_bench_in(
+    desc: &CellDescription,
+    tool: ToolGeometry,
+    queries: usize,
+    seed: u64,
+    budget_s: f64,
+) -> Result<(PlannerBenchReport, Vec<PickPlan>), String> {
+    let world = bench_world_from(desc, tool, PickParams::default())?;
+    if world.faces.is_empty() {
+        return Err("no visible parcel top face in the scene".into());
+    }
+    let planner = &world.planner;
+    let scan = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut report = PlannerBenchReport {
+        total: queries,
+        seed,
+        budget_s,
+        visible_parcels: world.faces.len(),
+        scan_points: world.scan_points,
+        snapshot_boxes: world.boxes,
+        ..Default::default()
+    };
+    let (mut first, mut total_t, mut raw, mut short, mut wps, mut tried, mut red) =
+        (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    let mut plans = Vec::new();
+    let nf = world.faces.len();
+    for q in 0..queries {
+        let primary = q % nf;
+        let (_, face, half) = world.faces[primary];
+        let mut cands = random_candidates(&face, half, 3, &mut rng);
+        let mut others: Vec<usize> = (0..nf).filter(|&k| k != primary).collect();
+        for i in (1..others.len()).rev() {
+            let j = rng.random_range(0..=i);
+            others.swap(i, j);
+        }
+        for k in others {
+            let (_, f, h) = world.faces[k];
+            let mut c = random_candidates(&f, h, 1, &mut rng)[0];
+            c.id = cands.len() as u32;
+            cands.push(c);
+        }
+        let start: Joints = if q % 2 == 0 {
+            scan
+        } else {
+            // A random free start near the scan pose.
+            let mut s = scan;
+            for _ in 0..100 {
+                let mut t = scan;
+                for v in t.iter_mut() {
+                    *v += rng.random_range(-0.3..=0.3);
+                }
+                if planner.within_limits(&t) && planner.start_free(&t) {
+                    s = t;
+                    break;
+                }
+            }
+            s
+        };
+        let deadline = Instant::now() + Duration::from_secs_f64(budget_s);
+        match planner.plan(&start, &cands, deadline, &mut rng) {
+            Ok(plan) => {
+                report.solved += 1;
+                if plan.rank < 3 {
+                    report.solved_primary_face += 1;
+                }
+                first.push(plan.first_solution_s);
+                total_t.push(plan.planning_s);
+                raw.push(plan.raw_length);
+                short.push(plan.length);
+                red.push(100.0 * (1.0 - plan.length / plan.raw_length.max(1e-12)));
+                wps.push(plan.waypoints.len() as f64);
+                tried.push(plan.tried as f64);
+                plans.push(plan);
+            }
+            Err(f) => report.failures.push(format!("query {q}: {:?}", f.reasons)),
+        }
+    }
+    report.time_to_first_solution_s = Stats::of(&first);
+    report.planning_s = Stats::of(&total_t);
+    report.length_before_shortcut_rad = Stats::of(&raw);
+    report.length_after_shortcut_rad = Stats::of(&short);
+    report.shortcut_reduction_percent = Stats::of(&red).mean;
+    report.waypoints = Stats::of(&wps);
+    report.candidates_tried = Stats::of(&tried);
+    Ok((report, plans))
+}

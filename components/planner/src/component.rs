@@ -1,0 +1,419 @@
+//! The `planner` component: [`PickPlanner`] on ports.
+//!
+//! - `request` (in, [`PlanRequest`], from the sequencer): wakes the component; one answer per
+//!   `request_id`.
+//! - `grasps` (in, [`GraspListHeader`] + `[GraspCandidate]`, the strategy's ranked list).
+//! - `snapshot` (in, [`CollisionSnapshotHeader`] + `[CollisionBox]`, from the collision
+//!   model): applied to the planner's own collision world as it arrives (checks run in this
+//!   process, no IPC per check).
+//! - `plan` (out, [`PickPlanHeader`] + `[PlanWaypoint]`): the answer, `request_id` echoed.
+//!
+//! A request waits (at most `wait_s`) until a grasp list with `cloud_sequence` ≥ the
+//! request's and a snapshot with `version` ≥ the request's (any if 0) have arrived; then it is
+//! planned inside one `update` within its `budget_s` (capped at `max_budget_s`), so the
+//! component never blocks longer than that.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use kiste_collision_model::ToolConfig;
+use kiste_interfaces::picking::{
+    CollisionBox, CollisionSnapshotHeader, GraspCandidate, GraspListHeader, PickPlanHeader,
+    PlanRequest, PlanStatus, PlanWaypoint,
+};
+use kiste_realtime::{
+    Activity, Component, ComponentError, ConfigError, Context, Input, Ports, Read, SliceInput,
+    SliceOutput,
+};
+use kiste_robot_model::Joints;
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use crate::pick::{PickParams, PickPlanner};
+use crate::rrt::RrtParams;
+
+/// Configuration of the `planner` component.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerConfig {
+    /// The cell file (static geometry, nominal container, drop-off table).
+    pub cell: String,
+    /// A URDF of the arm (its limits sidecar beside it); empty = the built-in KR 150.
+    pub robot: String,
+    /// The gripper as a collision body (TCP and cylinders), default the suction cup 60.
+    pub gripper: ToolConfig,
+    /// Pre-grasp distance back along the grasp's −z, and the straight retreat after placing
+    /// (m).
+    pub approach_distance: f64,
+    /// Straight lift after gripping (m).
+    pub lift_height: f64,
+    /// Height of the transfer's goal above the place pose (m).
+    pub above_drop: f64,
+    /// Gap between the held parcel and the drop-off table at the place pose (m).
+    pub place_clearance: f64,
+    /// Cartesian interpolation step of straight motions (m).
+    pub cartesian_step: f64,
+    /// Largest joint change per Cartesian step before a straight motion is refused (rad).
+    pub max_joint_jump: f64,
+    /// How far the cup may press into the grasped surface (m).
+    pub tip_clearance: f64,
+    /// Safety distance on free-space motions (m).
+    pub padding: f64,
+    /// Held parcel size when the snapshot shows nothing under the cup (m).
+    pub default_parcel_size: [f64; 3],
+    /// Largest footprint of a held-parcel estimate (m).
+    pub max_parcel_footprint: [f64; 2],
+    /// Height of the held-parcel estimate (m).
+    pub parcel_height: f64,
+    /// Flat-top tolerance of the footprint estimate (m).
+    pub surface_tolerance: f64,
+    /// Where every pick ends (rad); the sequencer's scan pose.
+    pub scan_pose: Joints,
+    /// RRT-Connect edge length (rad).
+    pub extend_step: f64,
+    /// Collision-check resolution along joint-space edges (rad, largest single joint).
+    pub check_step: f64,
+    /// RRT-Connect rounds per free-space segment.
+    pub max_iterations: usize,
+    /// Random shortcut attempts per free-space segment.
+    pub shortcut_attempts: usize,
+    /// IK solutions tried per pose.
+    pub ik_attempts: usize,
+    /// Capacity of the `plan` slice and most waypoints of a plan.
+    pub max_waypoints: usize,
+    /// Upper bound on a request's `budget_s` (s).
+    pub max_budget_s: f64,
+    /// How long a request waits for a new-enough grasp list and snapshot (s).
+    pub wait_s: f64,
+    /// Seed of the planner's random sampling (re-seeded per request with the request id, so
+    /// a request's answer does not depend on what was planned before).
+    pub seed: u64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        let p = PickParams::default();
+        PlannerConfig {
+            cell: "configs/cells/reference-cell.ron".into(),
+            robot: String::new(),
+            gripper: ToolConfig::default(),
+            approach_distance: p.approach_distance,
+            lift_height: p.lift_height,
+            above_drop: p.above_drop,
+            place_clearance: p.place_clearance,
+            cartesian_step: p.cartesian_step,
+            max_joint_jump: p.max_joint_jump,
+            tip_clearance: p.tip_clearance,
+            padding: p.padding,
+            default_parcel_size: p.default_parcel_size,
+            max_parcel_footprint: p.max_parcel_footprint,
+            parcel_height: p.parcel_height,
+            surface_tolerance: p.surface_tolerance,
+            scan_pose: p.scan_pose,
+            extend_step: p.rrt.extend_step,
+            check_step: p.rrt.check_step,
+            max_iterations: p.rrt.max_iterations,
+            shortcut_attempts: p.shortcut_attempts,
+            ik_attempts: p.ik_attempts,
+            max_waypoints: p.max_waypoints,
+            max_budget_s: 10.0,
+            wait_s: 5.0,
+            seed: 1,
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// The planning parameters of this config.
+    pub fn params(&self) -> PickParams {
+        PickParams {
+            approach_distance: self.approach_distance,
+            lift_height: self.lift_height,
+            above_drop: self.above_drop,
+            place_clearance: self.place_clearance,
+            cartesian_step: self.cartesian_step,
+            max_joint_jump: self.max_joint_jump,
+            tip_clearance: self.tip_clearance,
+            padding: self.padding,
+            default_parcel_size: self.default_parcel_size,
+            max_parcel_footprint: self.max_parcel_footprint,
+            parcel_height: self.parcel_height,
+            surface_tolerance: self.surface_tolerance,
+            scan_pose: self.scan_pose,
+            rrt: RrtParams {
+                extend_step: self.extend_step,
+                check_step: self.check_step,
+                max_iterations: self.max_iterations,
+            },
+            shortcut_attempts: self.shortcut_attempts,
+            ik_attempts: self.ik_attempts,
+            max_waypoints: self.max_waypoints,
+        }
+    }
+
+    /// Checks every value; errors name the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::new(name, format!("{v} must be finite and > 0")))
+            }
+        };
+        let non_negative = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::new(name, format!("{v} must be finite and >= 0")))
+            }
+        };
+        if self.cell.is_empty() {
+            return Err(ConfigError::new("cell", "a cell file is required"));
+        }
+        self.gripper
+            .build("gripper")
+            .map_err(|e| ConfigError::new("gripper", e.to_string()))?;
+        positive("approach_distance", self.approach_distance)?;
+        positive("lift_height", self.lift_height)?;
+        non_negative("above_drop", self.above_drop)?;
+        non_negative("place_clearance", self.place_clearance)?;
+        positive("cartesian_step", self.cartesian_step)?;
+        positive("max_joint_jump", self.max_joint_jump)?;
+        non_negative("tip_clearance", self.tip_clearance)?;
+        non_negative("padding", self.padding)?;
+        for (i, v) in self.default_parcel_size.iter().enumerate() {
+            positive(&format!("default_parcel_size[{i}]"), *v)?;
+        }
+        for (i, v) in self.max_parcel_footprint.iter().enumerate() {
+            positive(&format!("max_parcel_footprint[{i}]"), *v)?;
+        }
+        positive("parcel_height", self.parcel_height)?;
+        positive("surface_tolerance", self.surface_tolerance)?;
+        for (i, v) in self.scan_pose.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(ConfigError::new(format!("scan_pose[{i}]"), "must be finite"));
+            }
+        }
+        positive("extend_step", self.extend_step)?;
+        positive("check_step", self.check_step)?;
+        if self.check_step > self.extend_step {
+            return Err(ConfigError::new(
+                "check_step",
+                format!("{} must not exceed extend_step ({})", self.check_step, self.extend_step),
+            ));
+        }
+        if self.max_iterations == 0 {
+            return Err(ConfigError::new("max_iterations", "must be > 0"));
+        }
+        if self.ik_attempts == 0 {
+            return Err(ConfigError::new("ik_attempts", "must be > 0"));
+        }
+        if self.max_waypoints < 8 {
+            return Err(ConfigError::new("max_waypoints", "must be >= 8 (a pick has three segments of straight and free motions)"));
+        }
+        positive("max_budget_s", self.max_budget_s)?;
+        non_negative("wait_s", self.wait_s)?;
+        Ok(())
+    }
+}
+
+/// The `planner` component (see the module docs).
+pub struct PlannerComponent {
+    config: PlannerConfig,
+    request: Input<PlanRequest>,
+    grasps: SliceInput<GraspListHeader, GraspCandidate>,
+    snapshot: SliceInput<CollisionSnapshotHeader, CollisionBox>,
+    plan: SliceOutput<PickPlanHeader, PlanWaypoint>,
+    planner: Option<PickPlanner>,
+    list: Option<(GraspListHeader, Vec<GraspCandidate>)>,
+    snapshot_version: Option<u64>,
+    pending: Option<(PlanRequest, Instant)>,
+    last_answered: u64,
+}
+
+impl PlannerComponent {
+    fn answer(
+        &mut self,
+        req: &PlanRequest,
+        status: PlanStatus,
+        header: PickPlanHeader,
+        waypoints: &[PlanWaypoint],
+    ) -> Result<(), ComponentError> {
+        let h = PickPlanHeader {
+            stamp_ns: kiste_realtime::time::monotonic_ns(),
+            request_id: req.request_id,
+            status: status as u32,
+            waypoints: waypoints.len() as u32,
+            snapshot_version: self.snapshot_version.unwrap_or(0),
+            ..header
+        };
+        self.last_answered = req.request_id;
+        tracing::info!(
+            request = req.request_id,
+            status = status.as_str(),
+            waypoints = waypoints.len(),
+            rank = h.rank,
+            tried = h.tried,
+            planning_s = h.planning_s,
+            "plan"
+        );
+        Ok(self.plan.write(h, waypoints)?)
+    }
+
+    fn try_plan(&mut self, req: PlanRequest, since: Instant) -> Result<(), ComponentError> {
+        let Some(planner) = self.planner.as_ref() else {
+            return Err(ComponentError::new("planner not configured"));
+        };
+        let waited = since.elapsed().as_secs_f64();
+        let list_ok = req.grasp_given == 1
+            || self
+                .list
+                .as_ref()
+                .is_some_and(|(h, _)| h.cloud_sequence >= req.cloud_sequence);
+        let snap_ok = self
+            .snapshot_version
+            .is_some_and(|v| v >= req.snapshot_version);
+        if !(list_ok && snap_ok) {
+            if waited < self.config.wait_s {
+                self.pending = Some((req, since));
+                return Ok(());
+            }
+            return self.answer(&req, PlanStatus::NoSnapshot, PickPlanHeader::default(), &[]);
+        }
+        let budget = if req.budget_s.is_finite() && req.budget_s > 0.0 {
+            req.budget_s.min(self.config.max_budget_s)
+        } else {
+            return self.answer(&req, PlanStatus::BadRequest, PickPlanHeader::default(), &[]);
+        };
+        if !planner.within_limits(&req.start) {
+            return self.answer(&req, PlanStatus::BadRequest, PickPlanHeader::default(), &[]);
+        }
+        if !planner.start_free(&req.start) {
+            return self.answer(&req, PlanStatus::StartInCollision, PickPlanHeader::default(), &[]);
+        }
+        let (candidates, cloud_sequence): (Vec<GraspCandidate>, u64) = if req.grasp_given == 1 {
+            (vec![req.grasp], req.cloud_sequence)
+        } else {
+            let (h, list) = self.list.as_ref().expect("checked above");
+            (list.iter().skip(req.skip as usize).copied().collect(), h.cloud_sequence)
+        };
+        let base = PickPlanHeader {
+            cloud_sequence,
+            ..PickPlanHeader::default()
+        };
+        if candidates.is_empty() {
+            return self.answer(&req, PlanStatus::NoCandidates, base, &[]);
+        }
+        let deadline = Instant::now() + Duration::from_secs_f64(budget);
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed ^ req.request_id);
+        match planner.plan(&req.start, &candidates, deadline, &mut rng) {
+            Ok(plan) => {
+                let h = PickPlanHeader {
+                    grasp: plan.grasp,
+                    rank: plan.rank as u32,
+                    tried: plan.tried as u32,
+                    planning_s: plan.planning_s,
+                    raw_length: plan.raw_length,
+                    length: plan.length,
+                    ..base
+                };
+                self.answer(&req, PlanStatus::Ok, h, &plan.waypoints)
+            }
+            Err(f) => {
+                tracing::warn!(request = req.request_id, reasons = ?f.reasons, "no pick plan");
+                let h = PickPlanHeader {
+                    tried: f.tried as u32,
+                    planning_s: f.planning_s,
+                    ..base
+                };
+                self.answer(&req, PlanStatus::NoPath, h, &[])
+            }
+        }
+    }
+}
+
+impl Component for PlannerComponent {
+    const TYPE: &'static str = "planner";
+    const SUMMARY: &'static str = "plans picks (approach along the grasp normal, lift, transfer to the drop-off, return) for the ranked grasps with RRT-Connect and shortcutting against the newest collision snapshot";
+    type Config = PlannerConfig;
+
+    fn default_activity() -> Activity {
+        Activity::Triggered {
+            by: vec!["request".into(), "grasps".into(), "snapshot".into()],
+            timeout_ms: Some(50.0),
+        }
+    }
+
+    fn check_config(config: &PlannerConfig) -> Result<(), ConfigError> {
+        config.validate()
+    }
+
+    fn new(ports: &mut Ports, config: PlannerConfig) -> Result<Self, ComponentError> {
+        Ok(PlannerComponent {
+            request: ports.input("request")?,
+            grasps: ports.slice_input("grasps")?,
+            snapshot: ports.slice_input("snapshot")?,
+            plan: ports.slice_output("plan", config.max_waypoints.max(1))?,
+            config,
+            planner: None,
+            list: None,
+            snapshot_version: None,
+            pending: None,
+            last_answered: 0,
+        })
+    }
+
+    fn configure(&mut self, _cx: &Context) -> Result<(), ComponentError> {
+        let desc = kiste_scene::CellDescription::load(Path::new(&self.config.cell))
+            .map_err(|e| ComponentError::new(format!("cell: {e}")))?;
+        let tool = self
+            .config
+            .gripper
+            .build("gripper")
+            .map_err(|e| ComponentError::new(e.to_string()))?;
+        let planner = if self.config.robot.is_empty() {
+            PickPlanner::for_cell(&desc, tool, self.config.params())
+        } else {
+            let model = kiste_robot_model::RobotModel::load(&self.config.robot)
+                .map_err(|e| ComponentError::new(format!("robot: {e}")))?;
+            PickPlanner::for_cell_with_model(&desc, model, tool, self.config.params())
+        }
+        .map_err(|e| ComponentError::new(format!("planner: {e}")))?;
+        if !planner.within_limits(&self.config.scan_pose) {
+            return Err(ComponentError::new("scan_pose is outside the robot's joint limits"));
+        }
+        self.planner = Some(planner);
+        Ok(())
+    }
+
+    fn start(&mut self, _cx: &Context) -> Result<(), ComponentError> {
+        self.plan.update_connections();
+        Ok(())
+    }
+
+    fn update(&mut self, _cx: &Context) -> Result<(), ComponentError> {
+        if let Read::New(m) = self.snapshot.read()
+            && let Some(planner) = self.planner.as_mut()
+        {
+            match planner.set_snapshot(m.header, m.data) {
+                Ok(()) => self.snapshot_version = Some(m.header.version),
+                Err(e) => tracing::warn!("snapshot {} ignored: {e}", m.header.version),
+            }
+        }
+        if let Read::New(m) = self.grasps.read() {
+            self.list = Some((*m.header, m.data.to_vec()));
+        }
+        if let Read::New(r) = self.request.read() {
+            let r = *r;
+            if r.request_id != 0 && r.request_id != self.last_answered {
+                // A newer request replaces a waiting one.
+                self.pending = Some((r, Instant::now()));
+            }
+        }
+        if let Some((req, since)) = self.pending.take() {
+            self.try_plan(req, since)?;
+        }
+        Ok(())
+    }
+}

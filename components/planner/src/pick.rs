@@ -1,0 +1,704 @@
+//! Pick planning (3.4.2): for a ranked list of grasp candidates, the first one for which a
+//! complete pick exists — approach along the grasp normal, lift, transfer to the drop-off,
+//! place, and return to the scan pose — checked against the newest collision snapshot.
+//!
+//! Per candidate, in order:
+//! 1. the grasp pose and a pre-grasp pose `approach_distance` back along its −z; IK solutions
+//!    at the pre-grasp, nearest to the start first, each continued along the straight
+//!    Cartesian approach (IK-interpolated, the branch must stay continuous) to the grasp;
+//! 2. RRT-Connect from the start to the pre-grasp configuration (empty gripper, padded);
+//! 3. the held parcel estimated from the snapshot boxes under the cup (flat top region around
+//!    the grasp point), a straight lift by `lift_height` with it;
+//! 4. RRT-Connect to a configuration above the drop-off (holding the parcel), straight down
+//!    to the place pose (parcel bottom `place_clearance` above the table);
+//! 5. straight up by `approach_distance`, RRT-Connect back to the scan pose (empty gripper).
+//!
+//! A candidate failing anywhere gives way to the next; the request's deadline bounds it all.
+
+use std::time::Instant;
+
+use kiste_collision_model::{
+    CollisionError, CollisionWorld, GraspZone, HeldParcel, Query, RobotCollider,
+};
+use kiste_interfaces::picking::{CollisionBox, GraspCandidate, PickSegment, PlanWaypoint};
+use kiste_robot_model::{Joints, RobotModel};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rand_chacha::ChaCha8Rng;
+
+use crate::path::{path_length, shortcut};
+use crate::rrt::{RrtError, RrtParams, rrt_connect};
+use crate::space::{Bounds, StateValidity, max_abs_diff};
+
+/// Parameters of pick planning (the component's config maps onto this).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PickParams {
+    /// Pre-grasp distance back along the grasp's −z, and the straight retreat after placing
+    /// (m).
+    pub approach_distance: f64,
+    /// Straight lift after gripping, world +z (m).
+    pub lift_height: f64,
+    /// Height of the transfer's RRT goal above the place pose (m).
+    pub above_drop: f64,
+    /// Gap between the held parcel's lowest point and the drop-off table at the place pose
+    /// (m).
+    pub place_clearance: f64,
+    /// Cartesian interpolation step of the straight motions (m).
+    pub cartesian_step: f64,
+    /// Largest single-joint change between two Cartesian steps (rad): more means the IK
+    /// branch flipped or a singularity is near, and the straight motion is refused.
+    pub max_joint_jump: f64,
+    /// The cup may be pressed this far into the grasped surface during the final approach
+    /// (the tool is shortened by it there), m.
+    pub tip_clearance: f64,
+    /// Safety distance of every link and the gripper on the free-space (RRT) motions, m.
+    pub padding: f64,
+    /// Held parcel size when the snapshot shows nothing under the grasp (m).
+    pub default_parcel_size: [f64; 3],
+    /// Largest footprint (x, y in the container frame) a held parcel is estimated with (m).
+    pub max_parcel_footprint: [f64; 2],
+    /// Height of the held parcel estimate (capped by the grasp's height above the container
+    /// floor), m.
+    pub parcel_height: f64,
+    /// Flat-top tolerance when growing the parcel footprint over snapshot boxes (m).
+    pub surface_tolerance: f64,
+    /// Where every pick ends (the scan pose), rad.
+    pub scan_pose: Joints,
+    /// RRT-Connect parameters of each free-space segment.
+    pub rrt: RrtParams,
+    /// Random shortcut attempts per free-space segment.
+    pub shortcut_attempts: usize,
+    /// IK solutions tried per pose (nearest first).
+    pub ik_attempts: usize,
+    /// Most waypoints of a whole pick.
+    pub max_waypoints: usize,
+}
+
+impl Default for PickParams {
+    fn default() -> Self {
+        PickParams {
+            approach_distance: 0.15,
+            lift_height: 0.35,
+            above_drop: 0.3,
+            place_clearance: 0.02,
+            cartesian_step: 0.03,
+            max_joint_jump: 0.2,
+            tip_clearance: 0.01,
+            padding: 0.01,
+            default_parcel_size: [0.3, 0.25, 0.2],
+            max_parcel_footprint: [0.45, 0.45],
+            parcel_height: 0.25,
+            surface_tolerance: 0.02,
+            scan_pose: [0.0, -1.3, 1.6, 0.0, 1.3, 0.0],
+            rrt: RrtParams {
+                max_iterations: 4000,
+                ..RrtParams::default()
+            },
+            shortcut_attempts: 150,
+            ik_attempts: 4,
+            max_waypoints: 256,
+        }
+    }
+}
+
+/// Why one candidate got no pick plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CandidateFailure {
+    /// The grasp pose is not a finite rigid transform.
+    BadPose,
+    /// No IK solution at the grasp or pre-grasp whose straight approach is free.
+    NoApproach,
+    /// The straight lift with the parcel is blocked or leaves the IK branch.
+    NoLift,
+    /// No free place pose over the drop-off.
+    NoPlace,
+    /// A free-space segment found no path (which one, and why).
+    NoPath(PickSegment, RrtError),
+    /// More waypoints than `max_waypoints`.
+    TooManyWaypoints(usize),
+    /// The request's deadline passed.
+    Timeout,
+}
+
+/// A planned pick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PickPlan {
+    /// Waypoints of the three segments in order; each segment starts at the previous one's
+    /// last configuration (repeated), so it can be sent to the motion generator on its own.
+    pub waypoints: Vec<PlanWaypoint>,
+    /// The candidate planned for.
+    pub grasp: GraspCandidate,
+    /// Its index in the list given to [`PickPlanner::plan`].
+    pub rank: usize,
+    /// Candidates tried, this one included.
+    pub tried: usize,
+    /// Time from the call until every segment had a (raw) path, s.
+    pub first_solution_s: f64,
+    /// Whole planning time including shortcutting, s.
+    pub planning_s: f64,
+    /// Joint-space length before shortcutting, rad.
+    pub raw_length: f64,
+    /// Joint-space length after shortcutting, rad.
+    pub length: f64,
+    /// The held parcel the transfer was checked with.
+    pub held: HeldParcel,
+}
+
+/// No pick for any candidate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PickFailure {
+    /// Candidates tried.
+    pub tried: usize,
+    /// Why each tried candidate failed, by rank.
+    pub reasons: Vec<(usize, CandidateFailure)>,
+    /// Time spent, s.
+    pub planning_s: f64,
+}
+
+/// A configuration check against one world with one query: the bridge between the collision
+/// model and the generic planner core.
+pub struct Checker<'a> {
+    /// The robot with its gripper.
+    pub robot: &'a RobotCollider,
+    /// Static cell plus snapshot contents.
+    pub world: &'a CollisionWorld,
+    /// What the check includes (held parcel, grasp zone, padding, shortened tool).
+    pub query: Query,
+}
+
+impl StateValidity for Checker<'_> {
+    fn is_free(&self, q: &Joints) -> bool {
+        self.robot.is_free(self.world, q, &self.query)
+    }
+}
+
+/// Plans picks against a collision world that follows the newest snapshot.
+pub struct PickPlanner {
+    robot: RobotCollider,
+    /// The model with the gripper's TCP as its tool (for IK at TCP poses).
+    model: RobotModel,
+    world: CollisionWorld,
+    bounds: Bounds,
+    /// Centre of the drop-off table's top face (world).
+    drop_top: Isometry3<f64>,
+    params: PickParams,
+    boxes: Vec<CollisionBox>,
+}
+
+impl PickPlanner {
+    /// A planner for `robot` in `world` (static cell, contents applied later with
+    /// [`Self::set_snapshot_boxes`] or through [`Self::world_mut`]); `drop_top` is the centre of
+    /// the drop-off table's top face in the world.
+    pub fn new(
+        robot: RobotCollider,
+        world: CollisionWorld,
+        drop_top: Isometry3<f64>,
+        params: PickParams,
+    ) -> Result<Self, CollisionError> {
+        let mut model = robot.model().clone();
+        // IK works on base-frame TCP poses; the collider's base is folded in at the call.
+        model
+            .set_tool(*robot.tool().tcp())
+            .map_err(|e| CollisionError::invalid("tool.tcp", e.to_string()))?;
+        let bounds = Bounds::from_limits(model.limits());
+        Ok(PickPlanner {
+            robot,
+            model,
+            world,
+            bounds,
+            drop_top,
+            params,
+            boxes: Vec::new(),
+        })
+    }
+
+    /// A planner for the KR 150 with `tool` in the cell `desc` (static geometry, nominal
+    /// container pose, the drop-off table's top face as the place target).
+    pub fn for_cell(
+        desc: &kiste_scene::CellDescription,
+        tool: kiste_collision_model::ToolGeometry,
+        params: PickParams,
+    ) -> Result<Self, CollisionError> {
+        let model = RobotModel::kr150_r3100_2()
+            .map_err(|e| CollisionError::invalid("robot model", e.to_string()))?;
+        Self::for_cell_with_model(desc, model, tool, params)
+    }
+
+    /// [`Self::for_cell`] for another arm model.
+    pub fn for_cell_with_model(
+        desc: &kiste_scene::CellDescription,
+        model: RobotModel,
+        tool: kiste_collision_model::ToolGeometry,
+        params: PickParams,
+    ) -> Result<Self, CollisionError> {
+        let cell = kiste_collision_model::CellGeometry::from_cell(desc)?;
+        let robot = RobotCollider::for_cell(model, tool, &cell)?;
+        let d = &desc.drop_off;
+        let drop = d
+            .pose
+            .to_isometry("drop_off.pose")
+            .map_err(|e| CollisionError::Cell(e.to_string()))?;
+        let drop_top = drop * Translation3::new(0.0, 0.0, d.size[2]);
+        Self::new(robot, CollisionWorld::new(cell), drop_top, params)
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &PickParams {
+        &self.params
+    }
+
+    /// The collider (robot, gripper, base pose).
+    pub fn robot(&self) -> &RobotCollider {
+        &self.robot
+    }
+
+    /// The world checked against.
+    pub fn world(&self) -> &CollisionWorld {
+        &self.world
+    }
+
+    /// Mutable access to the world (container pose, true parcels for tests).
+    pub fn world_mut(&mut self) -> &mut CollisionWorld {
+        &mut self.world
+    }
+
+    /// Applies a received snapshot sample (validated; on error nothing changes) and keeps its
+    /// boxes for the held-parcel estimate.
+    pub fn set_snapshot(
+        &mut self,
+        header: &kiste_interfaces::picking::CollisionSnapshotHeader,
+        boxes: &[CollisionBox],
+    ) -> Result<(), CollisionError> {
+        self.world.set_snapshot_sample(header, boxes)?;
+        self.boxes.clear();
+        self.boxes.extend_from_slice(boxes);
+        Ok(())
+    }
+
+    /// Sets the contents boxes directly (container frame, trusted).
+    pub fn set_snapshot_boxes(&mut self, boxes: &[CollisionBox]) {
+        self.world.set_contents_boxes(boxes);
+        self.boxes.clear();
+        self.boxes.extend_from_slice(boxes);
+    }
+
+    /// Checks `q` with the empty gripper and no padding: the start check of a request.
+    pub fn start_free(&self, q: &Joints) -> bool {
+        self.robot.is_free(&self.world, q, &Query::default())
+    }
+
+    /// `true` if `q` is finite and within the robot's limits.
+    pub fn within_limits(&self, q: &Joints) -> bool {
+        self.bounds.contains(q)
+    }
+
+    fn base_pose(&self, world_pose: &Isometry3<f64>) -> Isometry3<f64> {
+        self.robot.base().inverse() * world_pose
+    }
+
+    /// IK solutions (base frame pose from a world pose), nearest to `seed` first.
+    fn ik_sorted(&self, world_pose: &Isometry3<f64>, seed: &Joints) -> Vec<Joints> {
+        let sols = self.model.ik(&self.base_pose(world_pose));
+        let mut v: Vec<Joints> = sols.iter().copied().collect();
+        v.sort_by(|a, b| {
+            crate::space::distance(a, seed).total_cmp(&crate::space::distance(b, seed))
+        });
+        v
+    }
+
+    /// A straight Cartesian TCP motion from configuration `from` (at pose `a`) to pose `b`,
+    /// IK-interpolated on the branch of `from`, each step checked with `checker`. Returns the
+    /// configurations after `from` (the last one at `b`).
+    fn straight(
+        &self,
+        from: &Joints,
+        a: &Isometry3<f64>,
+        b: &Isometry3<f64>,
+        checker: &Checker<'_>,
+    ) -> Option<Vec<Joints>> {
+        let dist = (b.translation.vector - a.translation.vector).norm();
+        let angle = a.rotation.angle_to(&b.rotation);
+        let n = ((dist / self.params.cartesian_step).max(angle / 0.1).ceil() as usize).max(1);
+        let mut out = Vec::with_capacity(n);
+        let mut prev = *from;
+        for k in 1..=n {
+            let t = k as f64 / n as f64;
+            let pose = Isometry3::from_parts(
+                Translation3::from(a.translation.vector.lerp(&b.translation.vector, t)),
+                a.rotation.slerp(&b.rotation, t),
+            );
+            let q = self.model.ik_nearest(&self.base_pose(&pose), &prev)?;
+            if max_abs_diff(&q, &prev) > self.params.max_joint_jump {
+                return None;
+            }
+            if !checker.motion_free(&prev, &q, self.params.rrt.check_step) {
+                return None;
+            }
+            out.push(q);
+            prev = q;
+        }
+        Some(out)
+    }
+
+    /// The held parcel and grasp zone estimated from the snapshot boxes under the grasp:
+    /// the boxes whose top lies within `surface_tolerance` of the grasped surface, grown from
+    /// the one under the cup over touching neighbours, the footprint capped at
+    /// `max_parcel_footprint` around the grasp point. Without boxes under the cup the
+    /// configured default size is used.
+    pub fn estimate_parcel(&self, grasp: &Isometry3<f64>) -> (HeldParcel, GraspZone) {
+        let p = &self.params;
+        let container = *self.world.container_pose();
+        let g = container.inverse() * Point3::from(grasp.translation.vector);
+        let floor_z = self.world.cell().container().wall_thickness;
+        let tol = p.surface_tolerance;
+        let near = |b: &CollisionBox| b.max[2] >= g.z - tol && b.max[2] <= g.z + tol + 0.05;
+        let contains = |b: &CollisionBox| {
+            g.x >= b.min[0] - 1e-3
+                && g.x <= b.max[0] + 1e-3
+                && g.y >= b.min[1] - 1e-3
+                && g.y <= b.max[1] + 1e-3
+        };
+        let seed = self
+            .boxes
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| contains(b) && near(b))
+            .min_by(|a, b| (a.1.max[2] - g.z).abs().total_cmp(&(b.1.max[2] - g.z).abs()));
+        let (hx, hy) = (p.max_parcel_footprint[0] / 2.0, p.max_parcel_footprint[1] / 2.0);
+        let (lo, hi) = match seed {
+            None => {
+                let s = p.default_parcel_size;
+                (
+                    [g.x - s[0] / 2.0, g.y - s[1] / 2.0],
+                    [g.x + s[0] / 2.0, g.y + s[1] / 2.0],
+                )
+            }
+            Some((i, sb)) => {
+                let top = sb.max[2];
+                let mut member = vec![false; self.boxes.len()];
+                member[i] = true;
+                let mut stack = vec![i];
+                let mut lo = [sb.min[0], sb.min[1]];
+                let mut hi = [sb.max[0], sb.max[1]];
+                while let Some(k) = stack.pop() {
+                    let a = self.boxes[k];
+                    for (j, b) in self.boxes.iter().enumerate() {
+                        if member[j] || (b.max[2] - top).abs() > tol {
+                            continue;
+                        }
+                        let touch = b.min[0] <= a.max[0] + 2e-3
+                            && b.max[0] >= a.min[0] - 2e-3
+                            && b.min[1] <= a.max[1] + 2e-3
+                            && b.max[1] >= a.min[1] - 2e-3;
+                        // Stay within the largest footprint around the grasp point.
+                        let inside = b.max[0] > g.x - hx
+                            && b.min[0] < g.x + hx
+                            && b.max[1] > g.y - hy
+                            && b.min[1] < g.y + hy;
+                        if touch && inside {
+                            member[j] = true;
+                            stack.push(j);
+                            lo = [lo[0].min(b.min[0]), lo[1].min(b.min[1])];
+                            hi = [hi[0].max(b.max[0]), hi[1].max(b.max[1])];
+                        }
+                    }
+                }
+                (lo, hi)
+            }
+        };
+        let lo = [lo[0].max(g.x - hx), lo[1].max(g.y - hy)];
+        let hi = [hi[0].min(g.x + hx), hi[1].min(g.y + hy)];
+        let height = p.parcel_height.min(g.z - floor_z).max(0.02);
+        let size = Vector3::new(hi[0] - lo[0], hi[1] - lo[1], height);
+        let centre_c = Point3::new(
+            (lo[0] + hi[0]) / 2.0,
+            (lo[1] + hi[1]) / 2.0,
+            g.z - height / 2.0,
+        );
+        let parcel_pose =
+            container * Isometry3::from_parts(Translation3::from(centre_c.coords), UnitQuaternion::identity());
+        let mut held = HeldParcel::from_poses(grasp, &parcel_pose, size);
+        // Tolerate the millimetre contacts with neighbours of a parcel in a settled pile.
+        held.inflate = -0.005;
+        // The zone: the column under the footprint (shrunk by 5 mm so that touching
+        // neighbours stay obstacles), from the container floor to above the boxes' top.
+        let zone_top = g.z + 0.06;
+        let zone_c = Point3::new(centre_c.x, centre_c.y, (floor_z + zone_top) / 2.0);
+        let zone = GraspZone {
+            pose: container
+                * Isometry3::from_parts(Translation3::from(zone_c.coords), UnitQuaternion::identity()),
+            half_extents: Vector3::new(
+                (size.x / 2.0 - 0.005).max(0.005),
+                (size.y / 2.0 - 0.005).max(0.005),
+                (zone_top - floor_z) / 2.0,
+            ),
+        };
+        (held, zone)
+    }
+
+    /// Plans a pick for the first feasible candidate of `candidates` (in the given order),
+    /// from `start`, before `deadline`.
+    pub fn plan(
+        &self,
+        start: &Joints,
+        candidates: &[GraspCandidate],
+        deadline: Instant,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<PickPlan, PickFailure> {
+        let t0 = Instant::now();
+        let mut reasons = Vec::new();
+        for (rank, c) in candidates.iter().enumerate() {
+            if Instant::now() >= deadline {
+                break;
+            }
+            match self.plan_candidate(start, c, deadline, rng, t0) {
+                Ok(mut plan) => {
+                    plan.rank = rank;
+                    plan.tried = rank + 1;
+                    plan.planning_s = t0.elapsed().as_secs_f64();
+                    return Ok(plan);
+                }
+                Err(f) => reasons.push((rank, f)),
+            }
+        }
+        Err(PickFailure {
+            tried: reasons.len(),
+            reasons,
+            planning_s: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    fn rrt(
+        &self,
+        checker: &Checker<'_>,
+        from: &Joints,
+        to: &Joints,
+        segment: PickSegment,
+        deadline: Instant,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Vec<Joints>, CandidateFailure> {
+        rrt_connect(checker, &self.bounds, from, to, &self.params.rrt, rng, deadline)
+            .map(|p| p.waypoints)
+            .map_err(|e| match e {
+                RrtError::Timeout { .. } => CandidateFailure::Timeout,
+                e => CandidateFailure::NoPath(segment, e),
+            })
+    }
+
+    fn plan_candidate(
+        &self,
+        start: &Joints,
+        c: &GraspCandidate,
+        deadline: Instant,
+        rng: &mut ChaCha8Rng,
+        t0: Instant,
+    ) -> Result<PickPlan, CandidateFailure> {
+        let p = &self.params;
+        let grasp = kiste_scene::component::pose_from_msg(&c.pose).ok_or(CandidateFailure::BadPose)?;
+        let pre = grasp * Translation3::new(0.0, 0.0, -p.approach_distance);
+        let (held, zone) = self.estimate_parcel(&grasp);
+        let free = Checker {
+            robot: &self.robot,
+            world: &self.world,
+            query: Query {
+                padding: p.padding,
+                ..Query::default()
+            },
+        };
+        let touching = Checker {
+            robot: &self.robot,
+            world: &self.world,
+            query: Query {
+                tool_tip_clearance: p.tip_clearance,
+                grasp_zone: Some(zone),
+                ..Query::default()
+            },
+        };
+        let holding = Checker {
+            robot: &self.robot,
+            world: &self.world,
+            query: Query {
+                held: Some(held),
+                grasp_zone: Some(zone),
+                ..Query::default()
+            },
+        };
+        let holding_padded = Checker {
+            query: Query {
+                padding: p.padding,
+                ..holding.query
+            },
+            ..holding
+        };
+        let empty_after = Checker {
+            robot: &self.robot,
+            world: &self.world,
+            query: Query {
+                grasp_zone: Some(zone),
+                padding: p.padding,
+                ..Query::default()
+            },
+        };
+
+        // 1. Pre-grasp configuration with a free straight approach.
+        let mut approach = None;
+        for q_pre in self.ik_sorted(&pre, start).into_iter().take(p.ik_attempts) {
+            if !free.is_free(&q_pre) {
+                continue;
+            }
+            if let Some(line) = self.straight(&q_pre, &pre, &grasp, &touching) {
+                approach = Some((q_pre, line));
+                break;
+            }
+        }
+        let (q_pre, approach_line) = approach.ok_or(CandidateFailure::NoApproach)?;
+        let q_grasp = *approach_line.last().expect("at least one step");
+
+        // 2. Start → pre-grasp.
+        let raw_a = self.rrt(&free, start, &q_pre, PickSegment::Approach, deadline, rng)?;
+
+        // 3. Lift with the parcel.
+        let lifted = Translation3::new(0.0, 0.0, p.lift_height) * grasp;
+        let lift_line = self
+            .straight(&q_grasp, &grasp, &lifted, &holding)
+            .ok_or(CandidateFailure::NoLift)?;
+        let q_lifted = *lift_line.last().expect("at least one step");
+
+        // 4. Place pose over the drop-off: the grasp orientation turned about world z by the
+        //    change of the robot's azimuth, so the wrist need not spin; other quarter turns if
+        //    that one is not reachable.
+        let base = self.robot.base();
+        let az = |pose: &Isometry3<f64>| {
+            let v = base.inverse() * Point3::from(pose.translation.vector);
+            v.y.atan2(v.x)
+        };
+        let turn = az(&self.drop_top) - az(&grasp);
+        let mut place = None;
+        for extra in [0.0, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, std::f64::consts::PI] {
+            let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn + extra) * grasp.rotation;
+            // Lowest point of the held parcel below the TCP with this orientation.
+            let parcel = Isometry3::from_parts(Translation3::identity(), rot) * held.grip;
+            let h = held.size / 2.0;
+            let mut low: f64 = 0.0;
+            for sx in [-1.0, 1.0] {
+                for sy in [-1.0, 1.0] {
+                    for sz in [-1.0, 1.0] {
+                        let corner = parcel * Point3::new(sx * h.x, sy * h.y, sz * h.z);
+                        low = low.min(corner.z);
+                    }
+                }
+            }
+            let top = self.drop_top.translation.vector;
+            let place_pose = Isometry3::from_parts(
+                Translation3::new(top.x, top.y, top.z - low + p.place_clearance),
+                rot,
+            );
+            let above = Translation3::new(0.0, 0.0, p.above_drop) * place_pose;
+            for q_above in self.ik_sorted(&above, &q_lifted).into_iter().take(p.ik_attempts) {
+                if !holding_padded.is_free(&q_above) {
+                    continue;
+                }
+                if let Some(down) = self.straight(&q_above, &above, &place_pose, &holding) {
+                    place = Some((q_above, down, place_pose));
+                    break;
+                }
+            }
+            if place.is_some() {
+                break;
+            }
+        }
+        let (q_above, down_line, place_pose) = place.ok_or(CandidateFailure::NoPlace)?;
+        let q_place = *down_line.last().expect("at least one step");
+        let raw_t =
+            self.rrt(&holding_padded, &q_lifted, &q_above, PickSegment::Transfer, deadline, rng)?;
+
+        // 5. Up and back to the scan pose (the parcel left on the table).
+        let up_pose = Translation3::new(0.0, 0.0, p.approach_distance) * place_pose;
+        let up_line = self
+            .straight(&q_place, &place_pose, &up_pose, &empty_after)
+            .ok_or(CandidateFailure::NoPath(
+                PickSegment::Retreat,
+                RrtError::StartInCollision,
+            ))?;
+        let q_up = *up_line.last().expect("at least one step");
+        let raw_r =
+            self.rrt(&empty_after, &q_up, &p.scan_pose, PickSegment::Retreat, deadline, rng)?;
+        let first_solution_s = t0.elapsed().as_secs_f64();
+
+        // Shortcutting of the free-space parts (the straight parts are kept as they are).
+        let raw_length = path_length(&raw_a) + path_length(&raw_t) + path_length(&raw_r);
+        let mut a = raw_a;
+        let mut t = raw_t;
+        let mut r = raw_r;
+        for (path, checker) in [(&mut a, &free), (&mut t, &holding_padded), (&mut r, &empty_after)] {
+            shortcut(checker, path, p.shortcut_attempts, p.rrt.check_step, rng, deadline);
+        }
+        let length = path_length(&a) + path_length(&t) + path_length(&r);
+        let straight_len = |from: &Joints, line: &[Joints]| {
+            let mut v = vec![*from];
+            v.extend_from_slice(line);
+            path_length(&v)
+        };
+        let straight_total = straight_len(&q_pre, &approach_line)
+            + straight_len(&q_grasp, &lift_line)
+            + straight_len(&q_above, &down_line)
+            + straight_len(&q_place, &up_line);
+
+        // Assemble: each segment starts at its first configuration; stops at the ends of the
+        // straight motions and of every segment.
+        let mut wps: Vec<PlanWaypoint> = Vec::new();
+        let mut push = |q: &Joints, seg: PickSegment, stop: bool| {
+            wps.push(PlanWaypoint {
+                position: *q,
+                segment: seg as u32,
+                stop: stop as u32,
+            })
+        };
+        let ap = PickSegment::Approach;
+        let n_a = a.len();
+        for (i, q) in a.iter().enumerate() {
+            push(q, ap, i + 1 == n_a);
+        }
+        let n = approach_line.len();
+        for (i, q) in approach_line.iter().enumerate() {
+            push(q, ap, i + 1 == n);
+        }
+        let tr = PickSegment::Transfer;
+        push(&q_grasp, tr, true);
+        let n = lift_line.len();
+        for (i, q) in lift_line.iter().enumerate() {
+            push(q, tr, i + 1 == n);
+        }
+        let n_t = t.len();
+        for (i, q) in t.iter().enumerate().skip(1) {
+            push(q, tr, i + 1 == n_t);
+        }
+        let n = down_line.len();
+        for (i, q) in down_line.iter().enumerate() {
+            push(q, tr, i + 1 == n);
+        }
+        let re = PickSegment::Retreat;
+        push(&q_place, re, true);
+        let n = up_line.len();
+        for (i, q) in up_line.iter().enumerate() {
+            push(q, re, i + 1 == n);
+        }
+        let n_r = r.len();
+        for (i, q) in r.iter().enumerate().skip(1) {
+            push(q, re, i + 1 == n_r);
+        }
+        if wps.len() > p.max_waypoints {
+            return Err(CandidateFailure::TooManyWaypoints(wps.len()));
+        }
+        Ok(PickPlan {
+            waypoints: wps,
+            grasp: *c,
+            rank: 0,
+            tried: 0,
+            first_solution_s,
+            planning_s: 0.0,
+            raw_length: raw_length + straight_total,
+            length: length + straight_total,
+            held,
+        })
+    }
+}
