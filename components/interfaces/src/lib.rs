@@ -682,6 +682,9 @@ pub enum RobotEventKind {
     RsiTimeout = 7,
     /// An axis left its position range while braking.
     PositionLimit = 8,
+    /// The robot's independent check found a link, the gripper or the held parcel in
+    /// collision with the true scene (`value`: 0; `axis`: not axis specific).
+    Collision = 9,
 }
 
 impl RobotEventKind {
@@ -696,6 +699,7 @@ impl RobotEventKind {
             6 => RobotEventKind::RsiLate,
             7 => RobotEventKind::RsiTimeout,
             8 => RobotEventKind::PositionLimit,
+            9 => RobotEventKind::Collision,
             _ => return None,
         })
     }

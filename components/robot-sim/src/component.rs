@@ -23,8 +23,12 @@
 //! one [`RobotEvent`] per incident on `violations` (limit violations), `timeouts`
 //! (set-point and RSI time-outs) and `late` (late RSI answers), so that the deployer's report
 //! shows their counts as port counters. Inputs: `setpoint` (Ports mode), `vacuum`
-//! (optional, both modes) and `contact` (optional, the scene's [`GripperContact`]: while it
-//! is connected the vacuum builds up only when the cup seals on a parcel).
+//! (optional, both modes), `contact` (optional, the scene's [`GripperContact`]: while it
+//! is connected the vacuum builds up only when the cup seals on a parcel) and `world`
+//! (optional, the scene's state: with `collision` configured, every cycle checks the robot,
+//! its gripper and the held parcel against the true scene — [`crate::collision`] — and
+//! writes one [`RobotEvent`] per collision on `collisions`; `RobotState::collisions` counts
+//! them and the `COLLISION` fault bit is set while one lasts).
 //!
 //! A configuration in a deployment, for the Ports mode:
 //!
@@ -41,15 +45,17 @@
 use std::time::Instant;
 
 use kiste_interfaces::{
-    self as ifc, GripperContact, JointSetpoint, RobotEvent, RobotEventKind, VacuumCommand,
-    robot_faults,
+    self as ifc, GripperContact, JointSetpoint, ParcelPose, RobotEvent, RobotEventKind,
+    SceneStateHeader, VacuumCommand, robot_faults,
 };
+use kiste_realtime::SliceInput;
 use kiste_realtime::clock::CycleClock;
 use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Input, Output, Ports, Read,
 };
 use serde::{Deserialize, Serialize};
 
+use crate::collision::{CollisionCheckConfig, CollisionMonitor};
 use crate::config::{RobotConfig, RsiControllerConfig};
 use crate::robot::{MotionMode, RobotState, SimRobot, ViolationCounts, ViolationKind};
 use crate::rsi::{CartesianFn, CycleOutcome, RsiController, RsiState};
@@ -114,6 +120,10 @@ pub struct RobotSimConfig {
     /// model.
     #[serde(default)]
     pub cartesian: bool,
+    /// The independent collision check against the true scene (the static cell from this
+    /// file, the parcels from the `world` input); `None`: no check.
+    #[serde(default)]
+    pub collision: Option<CollisionCheckConfig>,
 }
 
 impl Default for RobotSimConfig {
@@ -126,6 +136,7 @@ impl Default for RobotSimConfig {
             acknowledge_after: default_acknowledge_after(),
             rsi_restart: false,
             cartesian: false,
+            collision: None,
         }
     }
 }
@@ -143,6 +154,9 @@ fn field_error(e: kiste_rsi_driver::ConfigError, map: impl Fn(&str) -> String) -
 impl RobotSimConfig {
     /// Checks every value; errors name the field as written in a deployment.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(c) = &self.collision {
+            c.validate("collision")?;
+        }
         self.robot
             .validate("robot-sim")
             .map_err(|e| field_error(e, |f| format!("robot.{f}")))?;
@@ -771,7 +785,10 @@ pub struct RobotSimComponent {
     setpoint: Input<JointSetpoint>,
     vacuum: Input<VacuumCommand>,
     contact: Input<GripperContact>,
+    world: SliceInput<SceneStateHeader, ParcelPose>,
     state: Output<ifc::RobotState>,
+    collisions: Output<RobotEvent>,
+    monitor: Option<CollisionMonitor>,
     violations: Output<RobotEvent>,
     timeouts: Output<RobotEvent>,
     late: Output<RobotEvent>,
@@ -819,7 +836,10 @@ impl Component for RobotSimComponent {
             setpoint: ports.optional_input("setpoint")?,
             vacuum: ports.optional_input("vacuum")?,
             contact: ports.optional_input("contact")?,
+            world: ports.optional_slice_input("world")?,
             state: ports.output("state")?,
+            collisions: ports.output("collisions")?,
+            monitor: None,
             violations: ports.output("violations")?,
             timeouts: ports.output("timeouts")?,
             late: ports.output("late")?,
@@ -862,6 +882,20 @@ impl Component for RobotSimComponent {
                 Sim::Rsi(Box::new(RsiRobot::new(&self.config)?))
             }
         };
+        self.monitor = match &self.config.collision {
+            Some(c) => {
+                if !self.world.is_connected() {
+                    return Err(ComponentError::new(
+                        "the collision check needs the scene's state on the 'world' input",
+                    ));
+                }
+                Some(
+                    CollisionMonitor::new(c, "collision")
+                        .map_err(|e| ComponentError::new(e.to_string()))?,
+                )
+            }
+            None => None,
+        };
         let mut sim = sim;
         if self.contact.is_connected() {
             // The scene decides: nothing is sealed until its first contact sample says so.
@@ -889,6 +923,7 @@ impl Component for RobotSimComponent {
             None => return Err(ComponentError::new("start before configure")),
         }
         self.state.update_connections();
+        self.collisions.update_connections();
         self.violations.update_connections();
         self.timeouts.update_connections();
         self.late.update_connections();
@@ -935,6 +970,28 @@ impl Component for RobotSimComponent {
                 r.message()
             }
         };
+        let mut message = message;
+        if let Some(monitor) = &mut self.monitor {
+            if let Read::New(w) = self.world.read() {
+                // A refused sample keeps the previous world; it is counted (and reported when
+                // the component stops: no logging in the loop).
+                let _ = monitor.apply_world(w.header, w.data);
+            }
+            if monitor.check(&message.position).is_some() {
+                let _ = self.collisions.write(RobotEvent {
+                    stamp_ns: message.stamp_ns,
+                    cycle: message.cycle,
+                    kind: RobotEventKind::Collision as u32,
+                    axis: u32::MAX,
+                    total: monitor.collisions(),
+                    value: 0.0,
+                });
+            }
+            message.collisions = monitor.collisions();
+            if monitor.in_collision() {
+                message.faults |= robot_faults::COLLISION;
+            }
+        }
         let _ = self.state.write(message);
         Ok(())
     }
@@ -974,10 +1031,19 @@ impl Component for RobotSimComponent {
             }
             None => {}
         }
+        if let Some(m) = &self.monitor {
+            tracing::info!(
+                "collision check: {} collisions ({} cycles in collision), {} scene states refused",
+                m.collisions(),
+                m.colliding_cycles(),
+                m.refused_samples()
+            );
+        }
     }
 
     fn cleanup(&mut self, _cx: &Context) {
         self.sim = None;
+        self.monitor = None;
     }
 }
 

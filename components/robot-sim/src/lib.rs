@@ -37,6 +37,7 @@
 
 #![warn(missing_docs)]
 
+pub mod collision;
 pub mod component;
 pub mod config;
 pub mod robot;

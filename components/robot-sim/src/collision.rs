@@ -1,0 +1,366 @@
+//! The simulated robot's own collision check: every cycle, independently of the planner, the
+//! robot's links, its gripper and the parcel it holds against the *true* scene — the static
+//! cell from the cell file and the parcels as the `scene` component owns them.
+//!
+//! The planner checks against what the sensors saw (a box hierarchy of a scan); this check
+//! uses ground truth, so a collision the perception or the planner missed is still counted.
+//! It is what makes "zero collisions" in a soak report mean something.
+//!
+//! Two tolerances keep grasping itself from counting as a collision, both configurable:
+//! the last `tool_tip_clearance` of the gripper is not checked (the cup must touch the parcel
+//! it seals on), and the held parcel is shrunk by `held_inflate` (a parcel lifted out of a
+//! settled pile touches its neighbours by millimetres).
+//!
+//! ```
+//! use kiste_robot_sim::collision::{CollisionCheckConfig, CollisionMonitor};
+//! let config = CollisionCheckConfig {
+//!     cell: "../../configs/cells/reference-cell.ron".into(),
+//!     ..CollisionCheckConfig::default()
+//! };
+//! let mut monitor = CollisionMonitor::new(&config, "collision").unwrap();
+//! // the KR 150 upright in its empty cell is free
+//! let q = std::f64::consts::FRAC_PI_2;
+//! assert!(monitor.check(&[0.0, -q, q, 0.0, 0.0, 0.0]).is_none());
+//! assert_eq!(monitor.collisions(), 0);
+//! ```
+
+use kiste_collision_model::{
+    CellGeometry, CollisionWorld, Contact, HeldParcel, Query, RobotCollider, ToolConfig,
+};
+use kiste_interfaces::{Joints, NO_PARCEL, ParcelPose, SceneStateHeader};
+use kiste_realtime::ConfigError;
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Configuration of the independent collision check (`collision` in the robot-sim config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CollisionCheckConfig {
+    /// The cell file (RON, `configs/cells/`) whose floor, walls, robot base, container and
+    /// drop-off are the static obstacles; relative to the working directory.
+    pub cell: String,
+    /// The gripper's collision geometry (default: the 60 mm suction cup, TCP 0.25 m out of
+    /// the flange, as the scene's gripper).
+    #[serde(default)]
+    pub tool: ToolConfig,
+    /// The last this-many metres of the gripper are not checked: the cup touches the parcel
+    /// it seals on.
+    #[serde(default = "default_tip_clearance")]
+    pub tool_tip_clearance: f64,
+    /// Grows (> 0) or shrinks (< 0) the held parcel, metres.
+    #[serde(default = "default_held_inflate")]
+    pub held_inflate: f64,
+}
+
+fn default_tip_clearance() -> f64 {
+    0.01
+}
+
+fn default_held_inflate() -> f64 {
+    -0.005
+}
+
+impl Default for CollisionCheckConfig {
+    fn default() -> Self {
+        CollisionCheckConfig {
+            cell: "configs/cells/reference-cell.ron".into(),
+            tool: ToolConfig::default(),
+            tool_tip_clearance: default_tip_clearance(),
+            held_inflate: default_held_inflate(),
+        }
+    }
+}
+
+impl CollisionCheckConfig {
+    /// Checks the values; `field` is the config section's name for errors.
+    pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
+        if !(self.tool_tip_clearance.is_finite() && (0.0..=0.2).contains(&self.tool_tip_clearance))
+        {
+            return Err(ConfigError::new(
+                format!("{field}.tool_tip_clearance"),
+                format!("{} m must be in [0, 0.2] m", self.tool_tip_clearance),
+            ));
+        }
+        if !(self.held_inflate.is_finite() && (-0.05..=0.05).contains(&self.held_inflate)) {
+            return Err(ConfigError::new(
+                format!("{field}.held_inflate"),
+                format!("{} m must be in [-0.05, 0.05] m", self.held_inflate),
+            ));
+        }
+        self.tool
+            .build(&format!("{field}.tool"))
+            .map_err(|e| ConfigError::new(format!("{field}.tool"), e.to_string()))?;
+        Ok(())
+    }
+}
+
+/// The check itself: the true world, the robot, and the counters.
+#[derive(Debug, Clone)]
+pub struct CollisionMonitor {
+    world: CollisionWorld,
+    robot: RobotCollider,
+    query: Query,
+    held_inflate: f64,
+    collisions: u64,
+    colliding_cycles: u64,
+    contact: Option<Contact>,
+    version: Option<u64>,
+    refused: u64,
+}
+
+impl CollisionMonitor {
+    /// Loads the cell and builds the robot; errors name `field` (the config section).
+    pub fn new(config: &CollisionCheckConfig, field: &str) -> Result<Self, ConfigError> {
+        config.validate(field)?;
+        let cell = CellGeometry::load(&config.cell)
+            .map_err(|e| ConfigError::new(format!("{field}.cell"), e.to_string()))?;
+        let tool = config
+            .tool
+            .build(&format!("{field}.tool"))
+            .map_err(|e| ConfigError::new(format!("{field}.tool"), e.to_string()))?;
+        let robot = RobotCollider::kr150(tool, &cell)
+            .map_err(|e| ConfigError::new(format!("{field}.tool"), e.to_string()))?;
+        Ok(CollisionMonitor {
+            world: CollisionWorld::new(cell),
+            robot,
+            query: Query {
+                tool_tip_clearance: config.tool_tip_clearance,
+                ..Query::default()
+            },
+            held_inflate: config.held_inflate,
+            collisions: 0,
+            colliding_cycles: 0,
+            contact: None,
+            version: None,
+            refused: 0,
+        })
+    }
+
+    /// Takes a `SceneState` sample: the container's true pose, every parcel not held, and the
+    /// held one as part of the robot. A sample whose version was applied already is skipped;
+    /// an invalid one is an error and the previous world stays.
+    pub fn apply_world(
+        &mut self,
+        header: &SceneStateHeader,
+        parcels: &[ParcelPose],
+    ) -> Result<(), String> {
+        if self.version == Some(header.version) {
+            return Ok(());
+        }
+        let result = self.apply_new_world(header, parcels);
+        if result.is_err() {
+            self.refused += 1;
+        }
+        result
+    }
+
+    fn apply_new_world(
+        &mut self,
+        header: &SceneStateHeader,
+        parcels: &[ParcelPose],
+    ) -> Result<(), String> {
+        let container = pose(&header.container_pose).ok_or("container_pose is not finite")?;
+        self.world
+            .set_parcel_poses(parcels)
+            .map_err(|e| e.to_string())?;
+        if container != *self.world.container_pose() {
+            self.world.set_container_pose(&container);
+        }
+        self.query.held = None;
+        if header.attached != NO_PARCEL {
+            let tcp = pose(&header.gripper_pose).ok_or("gripper_pose is not finite")?;
+            if let Some(p) = parcels.iter().find(|p| p.id == header.attached) {
+                let at = pose(&p.pose).ok_or("the held parcel's pose is not finite")?;
+                let mut held = HeldParcel::from_poses(&tcp, &at, Vector3::from(p.size));
+                held.inflate = self.held_inflate;
+                self.query.held = Some(held);
+            }
+        }
+        self.version = Some(header.version);
+        Ok(())
+    }
+
+    /// Checks the robot at `q`; returns the contact when a collision *starts* (the first
+    /// colliding cycle after a free one), and counts it.
+    pub fn check(&mut self, q: &Joints) -> Option<Contact> {
+        // A non-finite position is the limit check's business, not a collision.
+        let contact = self
+            .robot
+            .first_collision(&self.world, q, &self.query)
+            .ok()
+            .flatten();
+        let started = contact.is_some() && self.contact.is_none();
+        if contact.is_some() {
+            self.colliding_cycles += 1;
+        }
+        if started {
+            self.collisions += 1;
+        }
+        self.contact = contact;
+        if started { contact } else { None }
+    }
+
+    /// Scene-state samples refused as invalid so far.
+    pub fn refused_samples(&self) -> u64 {
+        self.refused
+    }
+
+    /// Collisions so far (episodes: runs of colliding cycles).
+    pub fn collisions(&self) -> u64 {
+        self.collisions
+    }
+
+    /// Cycles spent in collision so far.
+    pub fn colliding_cycles(&self) -> u64 {
+        self.colliding_cycles
+    }
+
+    /// Whether the last checked position collided.
+    pub fn in_collision(&self) -> bool {
+        self.contact.is_some()
+    }
+
+    /// A human description of a contact ("suction cup hits wall \"back fence\"").
+    pub fn describe(&self, contact: &Contact) -> String {
+        self.robot.describe(&self.world, contact)
+    }
+}
+
+fn pose(p: &kiste_interfaces::Pose) -> Option<Isometry3<f64>> {
+    let v = [p.x, p.y, p.z, p.qx, p.qy, p.qz, p.qw];
+    if !v.iter().all(|c| c.is_finite()) {
+        return None;
+    }
+    let q = Quaternion::new(p.qw, p.qx, p.qy, p.qz);
+    if (q.norm() - 1.0).abs() > 1e-3 {
+        return None;
+    }
+    Some(Isometry3::from_parts(
+        Translation3::new(p.x, p.y, p.z),
+        UnitQuaternion::from_quaternion(q),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kiste_interfaces::{Pose, parcel_flags};
+    use std::f64::consts::FRAC_PI_2;
+
+    fn monitor() -> CollisionMonitor {
+        let config = CollisionCheckConfig {
+            cell: concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../configs/cells/reference-cell.ron"
+            )
+            .into(),
+            ..CollisionCheckConfig::default()
+        };
+        CollisionMonitor::new(&config, "collision").unwrap()
+    }
+
+    fn msg(p: &Isometry3<f64>) -> Pose {
+        let q = p.rotation.quaternion();
+        Pose {
+            x: p.translation.x,
+            y: p.translation.y,
+            z: p.translation.z,
+            qx: q.i,
+            qy: q.j,
+            qz: q.k,
+            qw: q.w,
+        }
+    }
+
+    fn header(version: u64, attached: u32) -> SceneStateHeader {
+        SceneStateHeader {
+            version,
+            attached,
+            container_pose: Pose {
+                x: 2.0,
+                ..Pose::IDENTITY
+            },
+            ..SceneStateHeader::default()
+        }
+    }
+
+    #[test]
+    fn a_parcel_in_the_arms_way_is_a_collision_counted_once_per_episode() {
+        let mut m = monitor();
+        let upright = [0.0, -FRAC_PI_2, FRAC_PI_2, 0.0, 0.0, 0.0];
+        assert!(m.check(&upright).is_none());
+        // A parcel right at the gripper's TCP.
+        let tcp = m.robot.tcp(&upright);
+        let parcel = ParcelPose {
+            id: 7,
+            flags: 0,
+            size: [0.3, 0.3, 0.3],
+            mass: 1.0,
+            pose: Pose {
+                x: tcp.translation.x,
+                y: tcp.translation.y,
+                z: tcp.translation.z,
+                ..Pose::IDENTITY
+            },
+        };
+        m.apply_world(&header(1, NO_PARCEL), &[parcel]).unwrap();
+        let c = m.check(&upright).expect("collision starts");
+        assert!(m.describe(&c).contains("parcel"), "{}", m.describe(&c));
+        assert!(m.check(&upright).is_none(), "the same episode");
+        assert_eq!((m.collisions(), m.colliding_cycles()), (1, 2));
+        // Held under the cup (its top face at the TCP), the parcel is part of the robot, not
+        // an obstacle: no collision.
+        let z = tcp.translation.vector - tcp.rotation * Vector3::z() * 0.15;
+        let held = ParcelPose {
+            flags: parcel_flags::ATTACHED,
+            pose: Pose {
+                x: z.x,
+                y: z.y,
+                z: z.z,
+                ..parcel.pose
+            },
+            ..parcel
+        };
+        let mut h = header(2, 7);
+        h.gripper_pose = msg(&tcp);
+        m.apply_world(&h, &[held]).unwrap();
+        let c = m.check(&upright);
+        assert!(!m.in_collision(), "{:?}", c.map(|c| m.describe(&c)));
+        assert_eq!(m.collisions(), 1);
+    }
+
+    #[test]
+    fn invalid_world_samples_are_refused_and_keep_the_previous_world() {
+        let mut m = monitor();
+        let mut bad = header(1, NO_PARCEL);
+        bad.container_pose.x = f64::NAN;
+        assert!(m.apply_world(&bad, &[]).is_err());
+        let parcel = ParcelPose {
+            id: 1,
+            size: [f64::INFINITY, 0.1, 0.1],
+            pose: Pose::IDENTITY,
+            ..ParcelPose::default()
+        };
+        assert!(m.apply_world(&header(2, NO_PARCEL), &[parcel]).is_err());
+        assert!(m.check(&[f64::NAN; 6]).is_none());
+        assert_eq!(m.refused_samples(), 2);
+    }
+
+    #[test]
+    fn config_errors_name_the_field() {
+        let config = CollisionCheckConfig {
+            tool_tip_clearance: -1.0,
+            ..CollisionCheckConfig::default()
+        };
+        let e = config.validate("collision").unwrap_err().to_string();
+        assert!(e.contains("collision.tool_tip_clearance"), "{e}");
+        let config = CollisionCheckConfig {
+            cell: "no/such/cell.ron".into(),
+            ..CollisionCheckConfig::default()
+        };
+        let e = CollisionMonitor::new(&config, "collision")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("collision.cell"), "{e}");
+    }
+}
