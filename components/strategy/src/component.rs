@@ -22,14 +22,16 @@ use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Ports, Read, SliceInput, SliceOutput,
 };
 
+use crate::collision::SnapshotCollision;
 use crate::config::{ContainerShape, StrategyConfig};
-use crate::rank::Strategy;
+use crate::rank::{CollisionFilter, Strategy};
 
 /// A grasp list waiting to be ranked.
 #[derive(Debug, Clone)]
 struct Pending {
     header: GraspListHeader,
     candidates: Vec<GraspCandidate>,
+    received_ns: u64,
 }
 
 /// The `strategy` component (see the module documentation).
@@ -39,6 +41,7 @@ pub struct StrategyComponent {
     snapshot: SliceInput<CollisionSnapshotHeader, CollisionBox>,
     ranked: SliceOutput<GraspListHeader, GraspCandidate>,
     strategy: Option<Strategy>,
+    collision: Option<SnapshotCollision>,
     pending: Option<Pending>,
     out: Vec<GraspCandidate>,
     lists: u64,
@@ -56,7 +59,7 @@ pub fn container_from_cell(path: &str) -> Result<ContainerShape, String> {
 }
 
 impl StrategyComponent {
-    fn publish(&mut self, p: &Pending, now_ns: u64) -> Result<(), ComponentError> {
+    fn publish(&mut self, p: &Pending, filter: bool, now_ns: u64) -> Result<(), ComponentError> {
         let Some(strategy) = &self.strategy else {
             return Err(ComponentError::fatal("update before configure"));
         };
@@ -64,8 +67,12 @@ impl StrategyComponent {
         self.out.clear();
         let status = VisionStatus::from_u32(p.header.status);
         if status == Some(VisionStatus::Ok) {
-            // The collision filter needs the collision model's snapshot of this cloud.
-            let ranking = strategy.rank(&p.header, &p.candidates, None);
+            let collision = self
+                .collision
+                .as_ref()
+                .filter(|_| filter)
+                .map(|c| c as &dyn CollisionFilter);
+            let ranking = strategy.rank(&p.header, &p.candidates, collision);
             self.out.extend(ranking.candidates());
             tracing::info!(
                 cloud = p.header.cloud_sequence,
@@ -127,6 +134,7 @@ impl Component for StrategyComponent {
             out: Vec::with_capacity(config.max_candidates),
             config,
             strategy: None,
+            collision: None,
             pending: None,
             lists: 0,
         })
@@ -139,6 +147,21 @@ impl Component for StrategyComponent {
             strategy.set_container(container_from_cell(cell).map_err(ComponentError::new)?);
         }
         self.strategy = Some(strategy);
+        self.collision = None;
+        if self.config.collision.enabled && self.snapshot.is_connected() {
+            let Some(cell) = &self.config.cell else {
+                return Err(ComponentError::new(
+                    "collision.enabled with `snapshot` connected needs `cell` (the cell file \
+                     the collision model is built from)",
+                ));
+            };
+            self.collision = Some(
+                SnapshotCollision::load(cell, &self.config.collision)
+                    .map_err(|e| ComponentError::new(format!("collision model: {e}")))?,
+            );
+        } else if self.config.collision.enabled {
+            tracing::warn!("collision filter enabled but `snapshot` not connected: not checked");
+        }
         Ok(())
     }
 
@@ -163,13 +186,49 @@ impl Component for StrategyComponent {
             self.pending = Some(Pending {
                 header: *msg.header,
                 candidates: msg.data[..n].to_vec(),
+                received_ns: cx.now_ns,
             });
         }
-        let _ = self.snapshot.read();
-        if let Some(p) = self.pending.take() {
-            self.publish(&p, cx.now_ns)?;
+        if let Read::New(msg) = self.snapshot.read()
+            && let Some(c) = &mut self.collision
+        {
+            match c.apply(msg.header, msg.data) {
+                Ok(of) => tracing::debug!(
+                    version = of.version,
+                    cloud = of.cloud_sequence,
+                    "snapshot applied"
+                ),
+                Err(e) => tracing::warn!("snapshot refused: {e}"),
+            }
         }
-        Ok(())
+        let Some(p) = self.pending.take() else {
+            return Ok(());
+        };
+        let filter = match &self.collision {
+            None => false,
+            Some(c) => {
+                let matched = c.snapshot().is_some_and(|s| {
+                    s.cloud_sequence == p.header.cloud_sequence
+                        && s.cloud_stamp_ns == p.header.cloud_stamp_ns
+                });
+                let waited = cx.now_ns.saturating_sub(p.received_ns)
+                    >= (self.config.collision.snapshot_wait * 1e9) as u64;
+                if !matched && !waited {
+                    // Wait for the snapshot of this cloud.
+                    self.pending = Some(p);
+                    return Ok(());
+                }
+                if !matched {
+                    tracing::warn!(
+                        cloud = p.header.cloud_sequence,
+                        "no snapshot of this cloud within collision.snapshot_wait: ranked \
+                         without the collision filter"
+                    );
+                }
+                matched
+            }
+        };
+        self.publish(&p, filter, cx.now_ns)
     }
 
     fn stop(&mut self, _cx: &Context) {
@@ -178,6 +237,7 @@ impl Component for StrategyComponent {
 
     fn cleanup(&mut self, _cx: &Context) {
         self.strategy = None;
+        self.collision = None;
         self.pending = None;
     }
 }

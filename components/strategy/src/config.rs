@@ -3,6 +3,7 @@
 //!
 //! Every value is checked by [`StrategyConfig::validate`], whose errors name the field.
 
+use kiste_collision_model::ToolConfig;
 use kiste_realtime::ConfigError;
 use kiste_scene::{PoseConfig, Side};
 use serde::{Deserialize, Serialize};
@@ -205,14 +206,20 @@ impl Term {
 }
 
 /// The collision filter's settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CollisionConfig {
-    /// Drop candidates whose grasp or pre-grasp configuration collides.
+    /// Drop candidates whose grasp or pre-grasp configuration collides (needs `cell` and a
+    /// connected `snapshot`).
     pub enabled: bool,
-    /// The cup may touch the grasped surface: at the grasp, the tool is shortened by this
-    /// much for the check, m.
+    /// The cup may touch the grasped surface: at the grasp, the gripper is shortened by
+    /// this much at its tip for the check, m (more than the snapshot boxes' margin).
     pub tool_tip_clearance: f64,
+    /// Every robot and gripper primitive is grown by this for the checks, m.
+    pub padding: f64,
+    /// The gripper body checked (kiste-collision-model's `ToolConfig`); its `tcp` must be
+    /// `tool`.
+    pub gripper: ToolConfig,
     /// How long to wait for a snapshot of the grasp list's cloud before ranking without
     /// the collision filter, s.
     pub snapshot_wait: f64,
@@ -223,6 +230,8 @@ impl Default for CollisionConfig {
         CollisionConfig {
             enabled: true,
             tool_tip_clearance: 0.03,
+            padding: 0.0,
+            gripper: ToolConfig::default(),
             snapshot_wait: 2.0,
         }
     }
@@ -346,6 +355,27 @@ impl StrategyConfig {
             return Err(ConfigError::new(
                 "collision.tool_tip_clearance",
                 "must be >= 0",
+            ));
+        }
+        finite("collision.padding", k.padding)?;
+        if k.padding < 0.0 {
+            return Err(ConfigError::new("collision.padding", "must be >= 0"));
+        }
+        let gripper = k
+            .gripper
+            .build("collision.gripper")
+            .map_err(|e| ConfigError::new("collision.gripper", e.to_string()))?;
+        let tool = self
+            .tool
+            .to_isometry("tool")
+            .map_err(|e| ConfigError::new("tool", e.to_string()))?;
+        let tcp = gripper.tcp();
+        if (tcp.translation.vector - tool.translation.vector).norm() > 1e-9
+            || tcp.rotation.angle_to(&tool.rotation) > 1e-9
+        {
+            return Err(ConfigError::new(
+                "collision.gripper.tcp",
+                "must equal `tool` (the TCP the grasps are solved for)",
             ));
         }
         finite("collision.snapshot_wait", k.snapshot_wait)?;

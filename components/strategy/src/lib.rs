@@ -18,7 +18,9 @@
 //!    configuration (trying rotations about the approach axis for symmetric grippers, the
 //!    published `pose` is the rotated one those joints reach), and its `score`.
 //!
-//! The [`component`] module puts it on ports (`grasps` in, `ranked` out).
+//! [`SnapshotCollision`] is the collision filter on kiste-collision-model (the KR 150 and its
+//! gripper against the cell and the newest contents snapshot); the [`component`] module puts
+//! it all on ports (`grasps` and `snapshot` in, `ranked` out).
 //!
 //! ```
 //! use kiste_interfaces::picking::{GraspCandidate, GraspListHeader};
@@ -51,10 +53,12 @@
 
 #![warn(missing_docs)]
 
+pub mod collision;
 pub mod component;
 pub mod config;
 pub mod rank;
 
+pub use collision::{SnapshotCollision, SnapshotOf};
 pub use component::StrategyComponent;
 pub use config::{
     CollisionConfig, ContainerShape, QualityTerm, StrategyConfig, Term, WorkspaceConfig,
