@@ -278,3 +278,132 @@ fn bad_inputs_are_clear_errors() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--container"));
 }
+
+#[test]
+fn locate_the_cell_container_in_the_recorded_coarse_scan() {
+    // The 6,100-ray recording of the reference scene: the container is open at the top and
+    // seen from the scanner above and in front of it.
+    let scan = repo("configs/clouds/reference-scene-laser.ply");
+    let cell = repo("configs/cells/reference-cell.ron");
+    for extra in [None, Some("--global")] {
+        let mut args = vec!["locate", "--cloud", &scan, "--cell", &cell, "--json"];
+        args.extend(extra);
+        let v = json_of(&kiste(&args));
+        assert_eq!(v["status"], "Ok", "{v}");
+        let pose = pose_of(&v["container_pose"]);
+        let dt = (pose.translation.vector - Vector3::new(2.0, 0.0, 0.0)).norm();
+        let dr = pose.rotation.angle().to_degrees();
+        assert!(
+            dt < 0.005 && dr < 0.3,
+            "{extra:?}: off by {dt} m, {dr}°: {v}"
+        );
+        assert!(v["clipped_points"].as_u64().unwrap() > 1000, "{v}");
+    }
+    // A guess 0.2 m / 10° off still lands on the container.
+    let v = json_of(&kiste(&[
+        "locate",
+        "--cloud",
+        &scan,
+        "--cell",
+        &cell,
+        "--init",
+        "2.15,0.1,0,0,0,0.17",
+        "--json",
+    ]));
+    let pose = pose_of(&v["container_pose"]);
+    assert!(
+        (pose.translation.vector - Vector3::new(2.0, 0.0, 0.0)).norm() < 0.005,
+        "{v}"
+    );
+    // A cell file where a container description belongs is named as such.
+    let out = kiste(&["locate", "--cloud", &scan, "--container", &cell]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--cell"), "{err}");
+    // Suction grasps through the component's pipeline.
+    let v = json_of(&kiste(&[
+        "grasps",
+        "--cloud",
+        &scan,
+        "--cell",
+        &cell,
+        "--gripper",
+        &repo("configs/grippers/suction-cup-60.ron"),
+        "--tries",
+        "150",
+        "--json",
+    ]));
+    assert_eq!(v["kind"], "suction");
+    assert!(!v["candidates"].as_array().unwrap().is_empty(), "{v}");
+    assert!(v["container_pose"]["position"].is_array(), "{v}");
+}
+
+#[test]
+fn two_finger_grasps_with_debug_images() {
+    use kiste_vision::synthetic::{tray_scanner, tray_scene};
+    let dir = TempDir::new("tray");
+    let scene = tray_scene(8, &tray_scanner(0.001), 5);
+    let cloud = dir.file("tray.ply");
+    kiste_pointcloud_io::save(&cloud, kiste_pointcloud_io::CloudRef::new(&scene.scan)).unwrap();
+    let images = dir.file("debug");
+    let gripper = repo("configs/grippers/two-finger-140.ron");
+    let v = json_of(&kiste(&[
+        "grasps",
+        "--cloud",
+        &cloud,
+        "--gripper",
+        &gripper,
+        "--json",
+        "--debug-images",
+        &images,
+        "--seed",
+        "3",
+    ]));
+    assert_eq!(v["kind"], "two-finger", "{v}");
+    let list = v["candidates"].as_array().unwrap();
+    assert!(!list.is_empty(), "no two-finger candidates: {v}");
+    for c in list {
+        let w = c["width"].as_f64().unwrap();
+        assert!(
+            (0.01..=0.14).contains(&w),
+            "width {w} outside the gripper's range: {c}"
+        );
+        assert!(c["approach_opening"].as_f64().unwrap() >= w);
+        // Between the jaws is an object: the nearest scan point (in the tray plane) is one.
+        let p: Vec<f64> = serde_json::from_value(c["position"].clone()).unwrap();
+        let nearest = scene
+            .scan
+            .iter()
+            .zip(&scene.labels)
+            .min_by(|a, b| {
+                let d = |q: &nalgebra::Point3<f32>| {
+                    (q.x as f64 - p[0]).powi(2) + (q.y as f64 - p[1]).powi(2)
+                };
+                d(a.0).total_cmp(&d(b.0))
+            })
+            .unwrap();
+        assert!(nearest.1.is_some(), "grasp over the bare tray: {c}");
+    }
+    for name in [
+        "height.png",
+        "gradient_magnitude.png",
+        "gradient_direction.png",
+    ] {
+        let bytes = std::fs::read(Path::new(&images).join(name)).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{name} is not a PNG");
+    }
+    // The text form lists widths; a suction gripper refuses --debug-images.
+    let out = kiste(&["grasps", "--cloud", &cloud, "--gripper", &gripper]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("width"));
+    let out = kiste(&[
+        "grasps",
+        "--cloud",
+        &cloud,
+        "--gripper",
+        &repo("configs/grippers/suction-cup-60.ron"),
+        "--debug-images",
+        &images,
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("two-finger"));
+}

@@ -1,22 +1,33 @@
 //! The vision commands: `kiste locate` (container pose in a scan) and `kiste grasps`
-//! (suction grasp candidates), thin wrappers over the `kiste-vision` library that read
-//! PLY/PCD clouds with `kiste-pointcloud-io` and print text or JSON.
+//! (suction or two-finger grasp candidates), thin wrappers over the `kiste-vision` library
+//! that read PLY/PCD clouds with `kiste-pointcloud-io` and print text or JSON.
+//!
+//! With `--cell FILE` both run the `vision` component's pipeline
+//! ([`kiste_vision::pipeline::VisionPipeline`]) on the cell's container: localisation from the
+//! cell's nominal pose (or `--init`, or `--global`), clipping, the empty check, and for
+//! `grasps` the search on the contents with acceptance adapted to the scan's noise.
 
 use std::path::Path;
 use std::time::Instant;
 
 use kiste_vision::CloudIndex;
-use kiste_vision::container::{ClipVolume, ContainerConfig, LocaliseParams, localise};
-use kiste_vision::suction::{Approach, SuctionGripper, find_suction_grasps};
+use kiste_vision::component::{InitialGuess, VisionConfig};
+use kiste_vision::container::{
+    CellContainer, ClipVolume, ContainerConfig, LocaliseParams, VisionExtras, localise,
+};
+use kiste_vision::pipeline::{Status, VisionPipeline};
+use kiste_vision::suction::{Approach, SuctionCandidate, SuctionGripper, find_suction_grasps};
+use kiste_vision::two_finger::{TwoFingerGripper, TwoFingerResult, find_two_finger_grasps};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 use serde_json::{Value, json};
 
 use crate::args::Args;
 
-const LOCATE_USAGE: &str = "kiste locate --cloud SCAN.ply (--container FILE.ron | --model FRAME.ply) \
-     [--init x,y,z,roll,pitch,yaw] [--sensor x,y,z] [--json] [--clip-out FILE.ply]";
+const LOCATE_USAGE: &str = "kiste locate --cloud SCAN.ply (--cell CELL.ron [--global] | --container FILE.ron \
+     | --model FRAME.ply) [--init x,y,z,roll,pitch,yaw] [--sensor x,y,z] [--json] [--clip-out FILE.ply]";
 const GRASPS_USAGE: &str = "kiste grasps --cloud CLOUD.ply --gripper FILE.ron [--tries N] [--seed S] \
-     [--json] [--container FILE.ron [--init x,y,z,roll,pitch,yaw]] [--sensor x,y,z]";
+     [--json] [--cell CELL.ron [--global] | --container FILE.ron] [--init x,y,z,roll,pitch,yaw] \
+     [--sensor x,y,z] [--debug-images DIR]";
 
 /// Neighbours used for the PCA normals of a loaded cloud.
 const NORMAL_NEIGHBOURS: usize = 12;
@@ -99,13 +110,87 @@ struct Located {
     inlier_fraction: Option<f64>,
 }
 
+/// Loads a container description; a cell file given by mistake gets a hint to `--cell`.
+fn load_container(path: &str) -> Result<ContainerConfig, String> {
+    ContainerConfig::load(Path::new(path)).map_err(|e| {
+        if CellContainer::load(Path::new(path), &VisionExtras::default()).is_ok() {
+            format!("{path} is a cell file, not a container description: give it as --cell {path}")
+        } else {
+            e.to_string()
+        }
+    })
+}
+
+/// The `vision` component's pipeline for the container of `cell`: guess from `--init`
+/// (container pose, cell convention), none with `--global`, else the cell's nominal pose.
+fn cell_pipeline(a: &Args, cell: &str, gripper: Option<&str>) -> Result<VisionPipeline, String> {
+    let initial_guess = match (a.value("init"), a.flag("global")) {
+        (Some(_), true) => return Err("give --init or --global, not both".into()),
+        (Some(text), false) => {
+            let v = parse_numbers(text, 6, "--init")?;
+            InitialGuess::Pose(kiste_scene::PoseConfig {
+                xyz: [v[0], v[1], v[2]],
+                rpy: Some([v[3], v[4], v[5]]),
+                quat: None,
+            })
+        }
+        (None, true) => InitialGuess::Global,
+        (None, false) => InitialGuess::CellPose,
+    };
+    let mut config = VisionConfig {
+        cell: Some(cell.to_string()),
+        initial_guess,
+        ..VisionConfig::default()
+    };
+    if let Some(g) = gripper {
+        config.gripper = g.to_string();
+    }
+    config.tries = a.number::<usize>("tries")?;
+    if config.tries == Some(0) {
+        return Err("--tries must be at least 1".into());
+    }
+    config
+        .build()
+        .map_err(|e| format!("{}: {}", e.field, e.message))
+}
+
+/// The scan's points in the container above its floor, localised by the cell pipeline; a
+/// failed stage is an error naming the status.
+fn cell_contents(
+    pipeline: &VisionPipeline,
+    scan: &[Point3<f32>],
+    sensor: Option<Point3<f64>>,
+    cloud_path: &str,
+) -> Result<
+    (
+        kiste_vision::pipeline::VisionOutcome,
+        kiste_vision::pipeline::LocatedScan,
+    ),
+    String,
+> {
+    let (outcome, located) = pipeline.locate(scan, sensor);
+    match located {
+        Some(l) => Ok((outcome, l)),
+        None => Err(format!(
+            "{cloud_path}: {}: {}",
+            status_name(outcome.status),
+            outcome.message.unwrap_or_default()
+        )),
+    }
+}
+
+/// The wire name of a pipeline status.
+fn status_name(s: Status) -> &'static str {
+    kiste_vision::component::wire_status(s).as_str()
+}
+
 /// Localises the container of `container_path` in `index` (optionally from `guess`).
 fn locate_container(
     index: &CloudIndex,
     container_path: &str,
     guess: Option<&Isometry3<f64>>,
 ) -> Result<(ContainerConfig, Located), String> {
-    let config = ContainerConfig::load(Path::new(container_path)).map_err(|e| e.to_string())?;
+    let config = load_container(container_path)?;
     let fit = localise(
         index,
         &config,
@@ -131,8 +216,16 @@ pub fn locate(args: &[String]) -> i32 {
     let a = match Args::parse(
         "locate",
         args,
-        &["cloud", "container", "model", "init", "sensor", "clip-out"],
-        &["json"],
+        &[
+            "cloud",
+            "cell",
+            "container",
+            "model",
+            "init",
+            "sensor",
+            "clip-out",
+        ],
+        &["json", "global"],
     ) {
         Ok(a) => a,
         Err(e) => {
@@ -163,6 +256,15 @@ pub fn locate(args: &[String]) -> i32 {
 }
 
 fn run_locate(a: &Args, cloud_path: &str) -> Result<(String, Value), String> {
+    if let Some(cell) = a.value("cell") {
+        if a.value("container").is_some() || a.value("model").is_some() {
+            return Err("give one of --cell, --container or --model".into());
+        }
+        return run_locate_cell(a, cloud_path, cell);
+    }
+    if a.flag("global") {
+        return Err("--global needs --cell (with --container, leave out --init)".into());
+    }
     let guess = a
         .value("init")
         .map(|s| parse_pose(s, "--init"))
@@ -170,7 +272,9 @@ fn run_locate(a: &Args, cloud_path: &str) -> Result<(String, Value), String> {
     let sensor = sensor_of(a)?;
     let (container, model) = (a.value("container"), a.value("model"));
     if container.is_some() == model.is_some() {
-        return Err("give exactly one of --container FILE.ron or --model FRAME.ply".into());
+        return Err(
+            "give exactly one of --cell CELL.ron, --container FILE.ron or --model FRAME.ply".into(),
+        );
     }
     if model.is_some() && a.value("clip-out").is_some() {
         return Err("--clip-out needs --container (the clipping volume comes from it)".into());
@@ -215,11 +319,16 @@ fn run_locate(a: &Args, cloud_path: &str) -> Result<(String, Value), String> {
         clipped_points = Some(clipped.points.len());
     }
     let (position, orientation) = pose_json(&located.pose);
+    let container_pose = config.as_ref().map(|c| {
+        let (p, o) = pose_json(&(located.pose * c.vision_in_cell().inverse()));
+        json!({"position": p, "orientation": o})
+    });
     let json = json!({
         "cloud": cloud_path,
         "points": points.len(),
         "position": position,
         "orientation": orientation,
+        "container_pose": container_pose,
         "rms_m": located.rms,
         "inlier_fraction": located.inlier_fraction,
         "iterations": located.iterations,
@@ -258,8 +367,77 @@ fn run_locate(a: &Args, cloud_path: &str) -> Result<(String, Value), String> {
     Ok((text, json))
 }
 
-/// `kiste grasps`: suction grasp candidates in a cloud (the container contents, or with
-/// `--container` a full scan that is localised and clipped first), sorted by fitting error.
+/// `kiste locate --cell`: the component's localisation; prints the vision-frame pose
+/// (`position`, `orientation`, as with `--container`) and the cell-convention container pose
+/// (`container_pose`: centre of the outer bottom face, what the pick cycle uses).
+fn run_locate_cell(a: &Args, cloud_path: &str, cell: &str) -> Result<(String, Value), String> {
+    let pipeline = cell_pipeline(a, cell, None)?;
+    let sensor = a.value("sensor").map(|_| sensor_of(a)).transpose()?;
+    let points = load_points(cloud_path)?;
+    let (outcome, _) = pipeline.locate(&points, sensor);
+    let (Some(vision), Some(container)) = (outcome.vision_pose, outcome.container_pose) else {
+        return Err(format!(
+            "localisation failed: {}: {}",
+            status_name(outcome.status),
+            outcome.message.unwrap_or_default()
+        ));
+    };
+    if let Some(out) = a.value("clip-out") {
+        kiste_pointcloud_io::save(out, kiste_pointcloud_io::CloudRef::new(&outcome.clipped))
+            .map_err(|e| e.to_string())?;
+    }
+    let (position, orientation) = pose_json(&vision);
+    let (cp, co) = pose_json(&container);
+    let json = json!({
+        "cloud": cloud_path,
+        "cell": cell,
+        "points": outcome.points,
+        "status": status_name(outcome.status),
+        "message": outcome.message,
+        "position": position,
+        "orientation": orientation,
+        "container_pose": {"position": cp, "orientation": co},
+        "rms_m": outcome.rms,
+        "inlier_fraction": outcome.inlier_fraction,
+        "time_ms": outcome.localise_s * 1e3,
+        "clipped_points": outcome.clipped_total,
+        "content_points": outcome.content_points,
+    });
+    let t = container.translation.vector;
+    let (roll, pitch, yaw) = container.rotation.euler_angles();
+    let mut text = format!(
+        "{cloud_path}: {} points, container of {cell}: {}\n\
+         container pose      {:.4} {:.4} {:.4} m (roll {:.3}°, pitch {:.3}°, yaw {:.3}°), \
+         centre of the outer bottom face\n\
+         rms error           {:.2} mm ({:.1} ms)\n\
+         model explained     {:.1} %\n\
+         inside              {} points, {} above the floor\n",
+        outcome.points,
+        status_name(outcome.status),
+        t.x,
+        t.y,
+        t.z,
+        roll.to_degrees(),
+        pitch.to_degrees(),
+        yaw.to_degrees(),
+        outcome.rms * 1e3,
+        outcome.localise_s * 1e3,
+        outcome.inlier_fraction * 100.0,
+        outcome.clipped_total,
+        outcome.content_points
+    );
+    if let Some(out) = a.value("clip-out") {
+        text += &format!(
+            "{out}: {} points inside the container\n",
+            outcome.clipped.len()
+        );
+    }
+    Ok((text, json))
+}
+
+/// `kiste grasps`: suction or two-finger grasp candidates (the gripper file decides) in a
+/// cloud (the container contents, or with `--cell` / `--container` a full scan that is
+/// localised and clipped first), best first.
 pub fn grasps(args: &[String]) -> i32 {
     let a = match Args::parse(
         "grasps",
@@ -269,11 +447,13 @@ pub fn grasps(args: &[String]) -> i32 {
             "gripper",
             "tries",
             "seed",
+            "cell",
             "container",
             "init",
             "sensor",
+            "debug-images",
         ],
-        &["json"],
+        &["json", "global"],
     ) {
         Ok(a) => a,
         Err(e) => {
@@ -303,45 +483,181 @@ pub fn grasps(args: &[String]) -> i32 {
     }
 }
 
-fn run_grasps(a: &Args, cloud_path: &str, gripper_path: &str) -> Result<(String, Value), String> {
-    let mut gripper = SuctionGripper::load(Path::new(gripper_path)).map_err(|e| e.to_string())?;
-    if let Some(n) = a.number::<usize>("tries")? {
-        if n == 0 {
-            return Err("--tries must be at least 1".into());
-        }
-        gripper.search.guesses = n;
+/// A gripper file: suction or two-finger.
+enum Gripper {
+    Suction(SuctionGripper),
+    TwoFinger(TwoFingerGripper),
+}
+
+/// Loads a gripper file as a suction gripper, else as a two-finger gripper; if it is
+/// neither, both errors are reported.
+fn load_gripper(path: &str) -> Result<Gripper, String> {
+    match SuctionGripper::load(Path::new(path)) {
+        Ok(g) => Ok(Gripper::Suction(g)),
+        Err(suction) => match TwoFingerGripper::load(Path::new(path)) {
+            Ok(g) => Ok(Gripper::TwoFinger(g)),
+            Err(two) => Err(format!(
+                "{path}: neither a suction gripper ({suction}) nor a two-finger gripper ({two})"
+            )),
+        },
     }
-    let seed = a.number::<u64>("seed")?.unwrap_or(1);
+}
+
+/// The cloud a grasp search runs on, with the container it was cut from.
+struct GraspInput {
+    points: Vec<Point3<f32>>,
+    /// `T_WC` (vision frame) of the localised container.
+    vision_pose: Option<Isometry3<f64>>,
+    /// `T_WB` (cell convention) of the localised container.
+    container_pose: Option<Isometry3<f64>>,
+    viewpoint: Point3<f64>,
+    pipeline: Option<VisionPipeline>,
+}
+
+fn grasp_input(a: &Args, cloud_path: &str, gripper_path: &str) -> Result<GraspInput, String> {
+    let sensor = sensor_of(a)?;
+    let scan = load_points(cloud_path)?;
+    if let Some(cell) = a.value("cell") {
+        if a.value("container").is_some() {
+            return Err("give --cell or --container, not both".into());
+        }
+        // The pipeline's gripper must be a suction one; a two-finger search uses only the
+        // localised contents.
+        let suction = matches!(load_gripper(gripper_path)?, Gripper::Suction(_));
+        let pipeline = cell_pipeline(a, cell, suction.then_some(gripper_path))?;
+        let given = a.value("sensor").map(|_| sensor);
+        let (outcome, located) = cell_contents(&pipeline, &scan, given, cloud_path)?;
+        return Ok(GraspInput {
+            points: located.content,
+            vision_pose: Some(located.pose),
+            container_pose: outcome.container_pose,
+            viewpoint: located.viewpoint,
+            pipeline: Some(pipeline),
+        });
+    }
+    if a.flag("global") {
+        return Err("--global needs --cell".into());
+    }
     let guess = a
         .value("init")
         .map(|s| parse_pose(s, "--init"))
         .transpose()?;
-    if guess.is_some() && a.value("container").is_none() {
-        return Err("--init needs --container".into());
-    }
-    let sensor = sensor_of(a)?;
-    let scan = load_points(cloud_path)?;
-    let t0 = Instant::now();
-    let mut container_pose = None;
-    let points = if let Some(c) = a.value("container") {
-        let index = index_of(&scan, cloud_path, sensor)?;
-        let (config, located) = locate_container(&index, c, guess.as_ref())?;
-        container_pose = Some(located.pose);
-        let clipped = ClipVolume::new(&config, located.pose).clip(&scan, config.empty.min_points);
-        if clipped.empty {
-            return Err(format!(
-                "{cloud_path}: the container is empty ({} points inside)",
-                clipped.points.len()
-            ));
+    let Some(c) = a.value("container") else {
+        if guess.is_some() {
+            return Err("--init needs --container or --cell".into());
         }
-        clipped.points
-    } else {
-        scan
+        return Ok(GraspInput {
+            points: scan,
+            vision_pose: None,
+            container_pose: None,
+            viewpoint: sensor,
+            pipeline: None,
+        });
     };
-    let index = index_of(&points, cloud_path, sensor)?;
-    let (candidates, stats) = find_suction_grasps(&index, &gripper, &Approach::Down, seed)
-        .map_err(|e| format!("{cloud_path}: grasp search failed: {e}"))?;
-    let seconds = t0.elapsed().as_secs_f64();
+    let index = index_of(&scan, cloud_path, sensor)?;
+    let (config, located) = locate_container(&index, c, guess.as_ref())?;
+    let clipped = ClipVolume::new(&config, located.pose).clip(&scan, config.empty.min_points);
+    if clipped.empty {
+        return Err(format!(
+            "{cloud_path}: the container is empty ({} points inside)",
+            clipped.points.len()
+        ));
+    }
+    Ok(GraspInput {
+        points: clipped.points,
+        vision_pose: Some(located.pose),
+        container_pose: Some(located.pose * config.vision_in_cell().inverse()),
+        viewpoint: sensor,
+        pipeline: None,
+    })
+}
+
+fn run_grasps(a: &Args, cloud_path: &str, gripper_path: &str) -> Result<(String, Value), String> {
+    let gripper = load_gripper(gripper_path)?;
+    let seed = a.number::<u64>("seed")?.unwrap_or(1);
+    let tries = a.number::<usize>("tries")?;
+    if tries == Some(0) {
+        return Err("--tries must be at least 1".into());
+    }
+    if a.value("debug-images").is_some() && matches!(gripper, Gripper::Suction(_)) {
+        return Err(
+            "--debug-images draws height images of a two-finger search: give a \
+                    two-finger gripper"
+                .into(),
+        );
+    }
+    let t0 = Instant::now();
+    let input = grasp_input(a, cloud_path, gripper_path)?;
+    let container_json = input.container_pose.map(|p| {
+        let (position, orientation) = pose_json(&p);
+        json!({"position": position, "orientation": orientation})
+    });
+    match gripper {
+        Gripper::Suction(mut g) => {
+            if let Some(n) = tries {
+                g.search.guesses = n;
+            }
+            let (candidates, fits, accepted) = match (&input.pipeline, &input.vision_pose) {
+                (Some(p), Some(pose)) => p
+                    .search_grasps(&input.points, input.viewpoint, pose, seed)
+                    .map_err(|e| format!("{cloud_path}: grasp search failed: {e}"))?,
+                _ => {
+                    let index = index_of(&input.points, cloud_path, input.viewpoint)?;
+                    let (c, stats) = find_suction_grasps(&index, &g, &Approach::Down, seed)
+                        .map_err(|e| format!("{cloud_path}: grasp search failed: {e}"))?;
+                    (c, stats.fits, stats.accepted)
+                }
+            };
+            let seconds = t0.elapsed().as_secs_f64();
+            Ok(suction_report(
+                cloud_path,
+                &g.name,
+                &input,
+                container_json,
+                &candidates,
+                fits,
+                accepted,
+                seconds,
+            ))
+        }
+        Gripper::TwoFinger(mut g) => {
+            if let Some(n) = tries {
+                g.search.starts = n;
+            }
+            // Heights above the container floor (or above world z = 0 without one).
+            let plane = input.vision_pose.unwrap_or_else(Isometry3::identity);
+            let result = find_two_finger_grasps(&input.points, &plane, &g, seed, 0)
+                .map_err(|e| format!("{cloud_path}: two-finger search failed: {e}"))?;
+            let seconds = t0.elapsed().as_secs_f64();
+            if let Some(dir) = a.value("debug-images") {
+                result
+                    .debug_images(Path::new(dir))
+                    .map_err(|e| e.to_string())?;
+            }
+            Ok(two_finger_report(
+                cloud_path,
+                &g.name,
+                &input,
+                container_json,
+                &result,
+                seconds,
+                a.value("debug-images"),
+            ))
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn suction_report(
+    cloud_path: &str,
+    name: &str,
+    input: &GraspInput,
+    container_json: Option<Value>,
+    candidates: &[SuctionCandidate],
+    fits: usize,
+    accepted: usize,
+    seconds: f64,
+) -> (String, Value) {
     let list: Vec<Value> = candidates
         .iter()
         .map(|c| {
@@ -356,23 +672,19 @@ fn run_grasps(a: &Args, cloud_path: &str, gripper_path: &str) -> Result<(String,
         .collect();
     let json = json!({
         "cloud": cloud_path,
-        "gripper": gripper.name,
-        "points": points.len(),
-        "container_pose": container_pose.map(|p| {
-            let (position, orientation) = pose_json(&p);
-            json!({"position": position, "orientation": orientation})
-        }),
-        "tries": stats.fits,
-        "accepted": stats.accepted,
+        "gripper": name,
+        "kind": "suction",
+        "points": input.points.len(),
+        "container_pose": container_json,
+        "tries": fits,
+        "accepted": accepted,
         "time_ms": seconds * 1e3,
         "candidates": list,
     });
     let mut text = format!(
-        "{cloud_path}: {} points, gripper '{}': {} tries, {} accepted, {} candidates ({:.1} ms)\n",
-        points.len(),
-        gripper.name,
-        stats.fits,
-        stats.accepted,
+        "{cloud_path}: {} points, gripper '{name}': {fits} tries, {accepted} accepted, {} \
+         candidates ({:.1} ms)\n",
+        input.points.len(),
         candidates.len(),
         seconds * 1e3
     );
@@ -388,7 +700,77 @@ fn run_grasps(a: &Args, cloud_path: &str, gripper_path: &str) -> Result<(String,
             c.coverage * 100.0
         );
     }
-    Ok((text, json))
+    (text, json)
+}
+
+fn two_finger_report(
+    cloud_path: &str,
+    name: &str,
+    input: &GraspInput,
+    container_json: Option<Value>,
+    result: &TwoFingerResult,
+    seconds: f64,
+    debug_dir: Option<&str>,
+) -> (String, Value) {
+    let list: Vec<Value> = result
+        .candidates
+        .iter()
+        .map(|c| {
+            let (position, orientation) = pose_json(&c.pose);
+            json!({
+                "position": position,
+                "orientation": orientation,
+                "width": c.width,
+                "approach_opening": c.approach_opening,
+                "rms_m": c.rms,
+                "matched": [c.matched.0, c.matched.1],
+                "grasp_height": c.grasp_height,
+            })
+        })
+        .collect();
+    let json = json!({
+        "cloud": cloud_path,
+        "gripper": name,
+        "kind": "two-finger",
+        "points": input.points.len(),
+        "container_pose": container_json,
+        "image": [result.image.width, result.image.height],
+        "edges": result.edges.len(),
+        "tries": result.starts,
+        "accepted": result.accepted,
+        "time_ms": seconds * 1e3,
+        "debug_images": debug_dir,
+        "candidates": list,
+    });
+    let mut text = format!(
+        "{cloud_path}: {} points, gripper '{name}': {}x{} height image, {} edge points, {} \
+         tries, {} accepted, {} candidates ({:.1} ms)\n",
+        input.points.len(),
+        result.image.width,
+        result.image.height,
+        result.edges.len(),
+        result.starts,
+        result.accepted,
+        result.candidates.len(),
+        seconds * 1e3
+    );
+    for (i, c) in result.candidates.iter().enumerate() {
+        let t = c.pose.translation.vector;
+        text += &format!(
+            "{:4}  at {:.4} {:.4} {:.4} m  width {:.1} mm  opening {:.1} mm  rms {:.2} mm\n",
+            i + 1,
+            t.x,
+            t.y,
+            t.z,
+            c.width * 1e3,
+            c.approach_opening * 1e3,
+            c.rms * 1e3
+        );
+    }
+    if let Some(dir) = debug_dir {
+        text += &format!("{dir}: height.png, gradient_magnitude.png, gradient_direction.png\n");
+    }
+    (text, json)
 }
 
 #[cfg(test)]

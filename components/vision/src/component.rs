@@ -88,8 +88,23 @@ pub struct VisionConfig {
     pub viewpoint: Option<[f64; 3]>,
     /// Worker threads (0 = all cores).
     pub threads: usize,
-    /// Localisation parameters (defaults suit the reference cell's scans).
+    /// The localisation cloud is thinned to one centroid per cube of this edge (m); 0
+    /// keeps every point.
+    pub localise_voxel: f64,
+    /// Localisation parameters. The default is the library's with one refined hypothesis,
+    /// every third model point in the fine stages and two hypotheses into ICP: about half
+    /// the time, the same accuracy on the reference cell's scans from the nominal pose.
     pub localise: LocaliseParams,
+}
+
+/// The component's default localisation parameters (see [`VisionConfig::localise`]).
+pub fn fast_localise_params() -> LocaliseParams {
+    LocaliseParams {
+        refine_best: 1,
+        model_step: 3,
+        icp_hypotheses: 2,
+        ..LocaliseParams::default()
+    }
 }
 
 impl Default for VisionConfig {
@@ -109,7 +124,8 @@ impl Default for VisionConfig {
             normal_neighbours: 12,
             viewpoint: None,
             threads: 0,
-            localise: LocaliseParams::default(),
+            localise_voxel: 0.0075,
+            localise: fast_localise_params(),
         }
     }
 }
@@ -167,6 +183,9 @@ fn check_values(c: &VisionConfig) -> Result<(), ConfigError> {
     }
     if !(3..=100).contains(&c.normal_neighbours) {
         return Err(ConfigError::new("normal_neighbours", "must lie in 3..=100"));
+    }
+    if !(c.localise_voxel.is_finite() && (0.0..=0.05).contains(&c.localise_voxel)) {
+        return Err(ConfigError::new("localise_voxel", "must lie in 0..=0.05 m"));
     }
     if let Some(v) = c.viewpoint
         && let Some(i) = v.iter().position(|x| !x.is_finite())
@@ -284,6 +303,7 @@ impl VisionConfig {
         pipeline.max_clipped_points = self.max_clipped_points;
         pipeline.viewpoint = self.viewpoint.map(Point3::from);
         pipeline.threads = self.threads;
+        pipeline.localise_voxel = self.localise_voxel;
         Ok(pipeline)
     }
 }

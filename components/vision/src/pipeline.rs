@@ -77,6 +77,17 @@ pub struct VisionPipeline {
     pub threads: usize,
 }
 
+/// What a grasp search needs from a localised scan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocatedScan {
+    /// Scan points inside the container above its floor (full resolution, world frame).
+    pub content: Vec<Point3<f32>>,
+    /// The point normals face.
+    pub viewpoint: Point3<f64>,
+    /// The localised vision frame `T_WC`.
+    pub pose: Isometry3<f64>,
+}
+
 /// Point spacing and noise of a cloud, estimated from a sample of its points.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScanQuality {
@@ -278,7 +289,7 @@ impl VisionPipeline {
             max_candidates: 50,
             max_clipped_points: 200_000,
             viewpoint: None,
-            localise_voxel: 0.01,
+            localise_voxel: 0.0075,
             adapt_to_scan: true,
             threads: 0,
         }
@@ -328,12 +339,45 @@ impl VisionPipeline {
         seed: u64,
     ) -> VisionOutcome {
         let t0 = Instant::now();
+        let (mut out, located) = self.locate(scan, sensor);
+        let Some(located) = located else {
+            return out;
+        };
+        let t1 = Instant::now();
+        match self.search_grasps(&located.content, located.viewpoint, &located.pose, seed) {
+            Ok((candidates, tries, accepted)) => {
+                out.candidates = candidates;
+                out.tries = tries;
+                out.accepted = accepted;
+            }
+            Err(e) => {
+                // Contents too small for the contact model: no candidates, not a failure
+                // of the scan.
+                out.message = Some(format!("grasp search: {e}"));
+            }
+        }
+        out.grasp_s = t1.elapsed().as_secs_f64();
+        out.compute_s = t0.elapsed().as_secs_f64();
+        out
+    }
+
+    /// Stages 1–4 of the module docs: the outcome without candidates and, if the status
+    /// is [`Status::Ok`], the contents for a grasp search.
+    pub fn locate(
+        &self,
+        scan: &[Point3<f32>],
+        sensor: Option<Point3<f64>>,
+    ) -> (VisionOutcome, Option<LocatedScan>) {
+        let t0 = Instant::now();
         let mut out = VisionOutcome::new(Status::Ok);
+        let fail =
+            |out: VisionOutcome, status, message: String| (out.fail(status, message, t0), None);
         let (points, dropped) = finite_points(scan);
         out.points = points.len();
         out.dropped = dropped;
         if points.len() < self.min_points.max(3) {
-            return out.fail(
+            return fail(
+                out,
                 Status::BadCloud,
                 format!(
                     "{} finite points ({} non-finite dropped), at least {} needed",
@@ -341,7 +385,6 @@ impl VisionPipeline {
                     dropped,
                     self.min_points.max(3)
                 ),
-                t0,
             );
         }
         let viewpoint = self.viewpoint_for(sensor, &points);
@@ -358,13 +401,13 @@ impl VisionPipeline {
             Ok(i) => i.with_normals(self.normal_neighbours, Some(viewpoint), self.threads),
             Err(e) if self.guess.is_some() && near.len() < points.len() => {
                 // Nothing usable near the guess: the container is not where it should be.
-                return out.fail(
+                return fail(
+                    out,
                     Status::NotLocalised,
                     format!("{} points near the expected container: {e}", near.len()),
-                    t0,
                 );
             }
-            Err(e) => return out.fail(Status::BadCloud, e.to_string(), t0),
+            Err(e) => return fail(out, Status::BadCloud, e.to_string()),
         };
         let fit = match crate::container::localise(
             &index,
@@ -376,7 +419,7 @@ impl VisionPipeline {
             Ok(f) => f,
             Err(e) => {
                 out.localise_s = t0.elapsed().as_secs_f64();
-                return out.fail(Status::NotLocalised, e.to_string(), t0);
+                return fail(out, Status::NotLocalised, e.to_string());
             }
         };
         out.localise_s = t0.elapsed().as_secs_f64();
@@ -390,42 +433,34 @@ impl VisionPipeline {
         out.content_points = clipped.content_points;
         out.clipped = thin(&clipped.points, self.max_clipped_points);
         if clipped.empty {
-            return out.fail(
+            return fail(
+                out,
                 Status::EmptyContainer,
                 format!(
                     "{} points above the floor inside the container, {} needed",
                     clipped.content_points, self.container.empty.min_points
                 ),
-                t0,
             );
         }
         // The grasp search sees only the contents: no grasps on the container floor.
-        let content: Vec<usize> = clipped
+        let content: Vec<Point3<f32>> = clipped
             .indices
             .iter()
-            .copied()
-            .filter(|&i| {
-                let l = fit.pose.inverse_transform_point(&points[i].cast::<f64>());
+            .map(|&i| points[i])
+            .filter(|p| {
+                let l = fit.pose.inverse_transform_point(&p.cast::<f64>());
                 l.z >= volume.content_height
             })
             .collect();
-        let t1 = Instant::now();
-        let content: Vec<Point3<f32>> = content.iter().map(|&i| points[i]).collect();
-        match self.search_grasps(&content, viewpoint, &fit.pose, seed) {
-            Ok((candidates, tries, accepted)) => {
-                out.candidates = candidates;
-                out.tries = tries;
-                out.accepted = accepted;
-            }
-            Err(e) => {
-                // Contents too small for the contact model: no candidates, not a failure
-                // of the scan.
-                out.message = Some(format!("grasp search: {e}"));
-            }
-        }
-        out.grasp_s = t1.elapsed().as_secs_f64();
         out.compute_s = t0.elapsed().as_secs_f64();
-        out
+        (
+            out,
+            Some(LocatedScan {
+                content,
+                viewpoint,
+                pose: fit.pose,
+            }),
+        )
     }
 
     /// True if the world point `p` lies within `guess_radius` of the container's outer
@@ -446,8 +481,10 @@ impl VisionPipeline {
             && l.z <= h + c.frame.width + r
     }
 
-    /// The suction search on the content points (full resolution, their own normals).
-    fn search_grasps(
+    /// The suction search on the content points (full resolution, their own normals) of a
+    /// container localised at `pose`; returns candidates (best first, at most
+    /// `max_candidates`), fits tried and fits accepted.
+    pub fn search_grasps(
         &self,
         content: &[Point3<f32>],
         viewpoint: Point3<f64>,
