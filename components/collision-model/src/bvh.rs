@@ -139,6 +139,7 @@ pub struct Bvh {
     nodes: Vec<Node>,
     order: Vec<u32>,
     centers: Vec<Point3<f64>>,
+    boxes: Vec<Aabb>,
 }
 
 /// Items per leaf: small leaves keep the exact tests few.
@@ -150,6 +151,8 @@ impl Bvh {
         self.nodes.clear();
         self.order.clear();
         self.centers.clear();
+        self.boxes.clear();
+        self.boxes.extend_from_slice(boxes);
         if boxes.is_empty() {
             return;
         }
@@ -227,6 +230,9 @@ impl Bvh {
             if node.count > 0 {
                 let first = node.first as usize;
                 for &item in &self.order[first..first + node.count as usize] {
+                    if !self.boxes[item as usize].intersects(query) {
+                        continue;
+                    }
                     if let Some(found) = visit(item as usize) {
                         return Some(found);
                     }

@@ -216,7 +216,8 @@ impl ContentsBuilder {
                     min: [
                         (bmin[0] - m).max(interior[0]),
                         (bmin[1] - m).max(interior[2]),
-                        floor,
+                        // Down to the floor, or to a noisy floor point just below it.
+                        floor.min(bmin[2]),
                     ],
                     max: [
                         (bmax[0] + m).min(interior[1]),

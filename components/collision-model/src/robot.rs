@@ -414,8 +414,11 @@ impl RobotCollider {
                 // The robot's own base stands inside the cell's base footprint: static.
                 continue;
             }
-            // Carousel against the base it turns on: adjacent by design.
-            let skip = |k: ObstacleKind| part.body == 1 && k == ObstacleKind::RobotBase;
+            // Carousel and the rocker's joint housing sit on the base footprint by design
+            // (the housing is symmetric about A2, so its 5 mm overlap with the cell's base
+            // does not depend on the configuration; the rocker's tube cannot reach down to
+            // the base within the A2 limits).
+            let skip = |k: ObstacleKind| part.body <= 2 && k == ObstacleKind::RobotBase;
             if let Some(obstacle) = world.first_hit(&prim, &pose, &skip, None) {
                 return Ok(Some(Contact {
                     part: RobotPart::Link(part.link as u32),
