@@ -24,6 +24,7 @@ pub fn builtin_types() -> Vec<ComponentType> {
         ComponentType::of::<kiste_path_source::PathSourceComponent>(),
         ComponentType::of::<kiste_robot_sim::component::RobotSimComponent>(),
         ComponentType::of::<kiste_rsi_driver::component::RsiDriverComponent>(),
+        ComponentType::of::<kiste_planner::PlannerComponent>(),
         ComponentType::of::<kiste_strategy::StrategyComponent>(),
         ComponentType::of::<kiste_sequencer::SequencerComponent>(),
     ]

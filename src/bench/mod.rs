@@ -3,6 +3,7 @@
 mod cell;
 mod ipc;
 mod loop_bench;
+mod planner;
 mod trajectory;
 mod vision;
 
@@ -15,8 +16,9 @@ pub fn run(args: &[String]) -> i32 {
         Some("loop") => loop_bench::run(&args[1..]),
         Some("vision") => vision::run(&args[1..]),
         Some("trajectory") => trajectory::run(&args[1..]),
+        Some("planner") => planner::run(&args[1..]),
         _ => {
-            eprintln!("usage: kiste bench (ipc | loop | trajectory | vision | cell) [OPTIONS]");
+            eprintln!("usage: kiste bench (ipc | loop | trajectory | vision | cell | planner) [OPTIONS]");
             2
         }
     }

@@ -115,8 +115,7 @@ pub fn bench_world_from(
     params: PickParams,
 ) -> Result<BenchWorld, String> {
     let scene = Scene::load(desc).map_err(|e| e.to_string())?;
-    let mut planner = PickPlanner::for_cell(desc, tool, params)
-        .map_err(|e| e.to_string())?;
+    let mut planner = PickPlanner::for_cell(desc, tool, params).map_err(|e| e.to_string())?;
     let container = scene.container().clone();
     let c = container.pose;
     let (sx, sy) = (container.inner_size.x, container.inner_size.y);
@@ -125,7 +124,11 @@ pub fn bench_world_from(
     let (nx, ny) = ((sx / step) as usize, (sy / step) as usize);
     for i in 0..=nx {
         for j in 0..=ny {
-            let local = Point3::new(-sx / 2.0 + i as f64 * step, -sy / 2.0 + j as f64 * step, 3.0);
+            let local = Point3::new(
+                -sx / 2.0 + i as f64 * step,
+                -sy / 2.0 + j as f64 * step,
+                3.0,
+            );
             let origin = c * local;
             let ray = Ray::new(origin, -Vector3::z(), 5.0);
             if let Some(hit) = scene.cast_ray(&ray) {
@@ -156,7 +159,10 @@ pub fn bench_world_from(
         let x = axes[u];
         let y = n.cross(&x);
         let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, n]));
-        let face = Isometry3::from_parts(centre.coords.into(), UnitQuaternion::from_rotation_matrix(&rot));
+        let face = Isometry3::from_parts(
+            centre.coords.into(),
+            UnitQuaternion::from_rotation_matrix(&rot),
+        );
         // Visible: a ray from above hits this parcel at the face centre.
         let ray = Ray::new(centre + Vector3::z() * 3.0, -Vector3::z(), 5.0);
         let visible = matches!(scene.cast_ray(&ray), Some(h)
@@ -204,8 +210,16 @@ pub fn random_candidates(
         .map(|i| {
             let mu = (half[0] - 0.045).max(0.0);
             let mv = (half[1] - 0.045).max(0.0);
-            let du = if mu > 0.0 { rng.random_range(-mu..=mu) } else { 0.0 };
-            let dv = if mv > 0.0 { rng.random_range(-mv..=mv) } else { 0.0 };
+            let du = if mu > 0.0 {
+                rng.random_range(-mu..=mu)
+            } else {
+                0.0
+            };
+            let dv = if mv > 0.0 {
+                rng.random_range(-mv..=mv)
+            } else {
+                0.0
+            };
             // Align the grasp's x with the world's radial direction from the robot (how the
             // wrist naturally meets a surface in front of it), then vary.
             let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
@@ -232,7 +246,13 @@ pub fn run_bench(
     budget_s: f64,
 ) -> Result<(PlannerBenchReport, Vec<PickPlan>), String> {
     let desc = CellDescription::load(cell_file).map_err(|e| e.to_string())?;
-    run_bench_in(&desc, ToolGeometry::suction_cup_60(), queries, seed, budget_s)
+    run_bench_in(
+        &desc,
+        ToolGeometry::suction_cup_60(),
+        queries,
+        seed,
+        budget_s,
+    )
 }
 
 /// [`run_bench`] for a loaded cell and a gripper geometry.

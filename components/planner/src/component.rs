@@ -158,14 +158,20 @@ impl PlannerConfig {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(ConfigError::new(name, format!("{v} must be finite and > 0")))
+                Err(ConfigError::new(
+                    name,
+                    format!("{v} must be finite and > 0"),
+                ))
             }
         };
         let non_negative = |name: &str, v: f64| {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(ConfigError::new(name, format!("{v} must be finite and >= 0")))
+                Err(ConfigError::new(
+                    name,
+                    format!("{v} must be finite and >= 0"),
+                ))
             }
         };
         if self.cell.is_empty() {
@@ -192,7 +198,10 @@ impl PlannerConfig {
         positive("surface_tolerance", self.surface_tolerance)?;
         for (i, v) in self.scan_pose.iter().enumerate() {
             if !v.is_finite() {
-                return Err(ConfigError::new(format!("scan_pose[{i}]"), "must be finite"));
+                return Err(ConfigError::new(
+                    format!("scan_pose[{i}]"),
+                    "must be finite",
+                ));
             }
         }
         positive("extend_step", self.extend_step)?;
@@ -200,7 +209,10 @@ impl PlannerConfig {
         if self.check_step > self.extend_step {
             return Err(ConfigError::new(
                 "check_step",
-                format!("{} must not exceed extend_step ({})", self.check_step, self.extend_step),
+                format!(
+                    "{} must not exceed extend_step ({})",
+                    self.check_step, self.extend_step
+                ),
             ));
         }
         if self.max_iterations == 0 {
@@ -210,7 +222,10 @@ impl PlannerConfig {
             return Err(ConfigError::new("ik_attempts", "must be > 0"));
         }
         if self.max_waypoints < 8 {
-            return Err(ConfigError::new("max_waypoints", "must be >= 8 (a pick has three segments of straight and free motions)"));
+            return Err(ConfigError::new(
+                "max_waypoints",
+                "must be >= 8 (a pick has three segments of straight and free motions)",
+            ));
         }
         positive("max_budget_s", self.max_budget_s)?;
         non_negative("wait_s", self.wait_s)?;
@@ -290,13 +305,21 @@ impl PlannerComponent {
             return self.answer(&req, PlanStatus::BadRequest, PickPlanHeader::default(), &[]);
         }
         if !planner.start_free(&req.start) {
-            return self.answer(&req, PlanStatus::StartInCollision, PickPlanHeader::default(), &[]);
+            return self.answer(
+                &req,
+                PlanStatus::StartInCollision,
+                PickPlanHeader::default(),
+                &[],
+            );
         }
         let (candidates, cloud_sequence): (Vec<GraspCandidate>, u64) = if req.grasp_given == 1 {
             (vec![req.grasp], req.cloud_sequence)
         } else {
             let (h, list) = self.list.as_ref().expect("checked above");
-            (list.iter().skip(req.skip as usize).copied().collect(), h.cloud_sequence)
+            (
+                list.iter().skip(req.skip as usize).copied().collect(),
+                h.cloud_sequence,
+            )
         };
         let base = PickPlanHeader {
             cloud_sequence,
@@ -381,7 +404,9 @@ impl Component for PlannerComponent {
         }
         .map_err(|e| ComponentError::new(format!("planner: {e}")))?;
         if !planner.within_limits(&self.config.scan_pose) {
-            return Err(ComponentError::new("scan_pose is outside the robot's joint limits"));
+            return Err(ComponentError::new(
+                "scan_pose is outside the robot's joint limits",
+            ));
         }
         self.planner = Some(planner);
         Ok(())

@@ -42,10 +42,10 @@ pub mod pick;
 pub mod rrt;
 pub mod space;
 
+pub use component::{PlannerComponent, PlannerConfig};
 pub use path::{
     ShortcutStats, densify, path_free, path_length, remove_redundant, shortcut, simplify_collinear,
 };
-pub use component::{PlannerComponent, PlannerConfig};
 pub use pick::{CandidateFailure, Checker, PickFailure, PickParams, PickPlan, PickPlanner};
 pub use rrt::{RrtError, RrtParams, RrtPath, rrt_connect};
 pub use space::{

@@ -362,8 +362,15 @@ impl PickPlanner {
             .iter()
             .enumerate()
             .filter(|(_, b)| contains(b) && near(b))
-            .min_by(|a, b| (a.1.max[2] - g.z).abs().total_cmp(&(b.1.max[2] - g.z).abs()));
-        let (hx, hy) = (p.max_parcel_footprint[0] / 2.0, p.max_parcel_footprint[1] / 2.0);
+            .min_by(|a, b| {
+                (a.1.max[2] - g.z)
+                    .abs()
+                    .total_cmp(&(b.1.max[2] - g.z).abs())
+            });
+        let (hx, hy) = (
+            p.max_parcel_footprint[0] / 2.0,
+            p.max_parcel_footprint[1] / 2.0,
+        );
         let (lo, hi) = match seed {
             None => {
                 let s = p.default_parcel_size;
@@ -414,8 +421,11 @@ impl PickPlanner {
             (lo[1] + hi[1]) / 2.0,
             g.z - height / 2.0,
         );
-        let parcel_pose =
-            container * Isometry3::from_parts(Translation3::from(centre_c.coords), UnitQuaternion::identity());
+        let parcel_pose = container
+            * Isometry3::from_parts(
+                Translation3::from(centre_c.coords),
+                UnitQuaternion::identity(),
+            );
         let mut held = HeldParcel::from_poses(grasp, &parcel_pose, size);
         // Tolerate the millimetre contacts with neighbours of a parcel in a settled pile.
         held.inflate = -0.005;
@@ -425,7 +435,10 @@ impl PickPlanner {
         let zone_c = Point3::new(centre_c.x, centre_c.y, (floor_z + zone_top) / 2.0);
         let zone = GraspZone {
             pose: container
-                * Isometry3::from_parts(Translation3::from(zone_c.coords), UnitQuaternion::identity()),
+                * Isometry3::from_parts(
+                    Translation3::from(zone_c.coords),
+                    UnitQuaternion::identity(),
+                ),
             half_extents: Vector3::new(
                 (size.x / 2.0 - 0.005).max(0.005),
                 (size.y / 2.0 - 0.005).max(0.005),
@@ -476,12 +489,20 @@ impl PickPlanner {
         deadline: Instant,
         rng: &mut ChaCha8Rng,
     ) -> Result<Vec<Joints>, CandidateFailure> {
-        rrt_connect(checker, &self.bounds, from, to, &self.params.rrt, rng, deadline)
-            .map(|p| p.waypoints)
-            .map_err(|e| match e {
-                RrtError::Timeout { .. } => CandidateFailure::Timeout,
-                e => CandidateFailure::NoPath(segment, e),
-            })
+        rrt_connect(
+            checker,
+            &self.bounds,
+            from,
+            to,
+            &self.params.rrt,
+            rng,
+            deadline,
+        )
+        .map(|p| p.waypoints)
+        .map_err(|e| match e {
+            RrtError::Timeout { .. } => CandidateFailure::Timeout,
+            e => CandidateFailure::NoPath(segment, e),
+        })
     }
 
     fn plan_candidate(
@@ -493,7 +514,8 @@ impl PickPlanner {
         t0: Instant,
     ) -> Result<PickPlan, CandidateFailure> {
         let p = &self.params;
-        let grasp = kiste_scene::component::pose_from_msg(&c.pose).ok_or(CandidateFailure::BadPose)?;
+        let grasp =
+            kiste_scene::component::pose_from_msg(&c.pose).ok_or(CandidateFailure::BadPose)?;
         let pre = grasp * Translation3::new(0.0, 0.0, -p.approach_distance);
         let (held, zone) = self.estimate_parcel(&grasp);
         let free = Checker {
@@ -553,8 +575,26 @@ impl PickPlanner {
         let (q_pre, approach_line) = approach.ok_or(CandidateFailure::NoApproach)?;
         let q_grasp = *approach_line.last().expect("at least one step");
 
-        // 2. Start → pre-grasp.
-        let raw_a = self.rrt(&free, start, &q_pre, PickSegment::Approach, deadline, rng)?;
+        // 2. Start → pre-grasp. A start within the padding of an obstacle (the robot stopped
+        //    close to something) is planned from without the padding: refusing it would leave
+        //    the robot stuck.
+        let unpadded = Checker {
+            query: Query::default(),
+            ..free
+        };
+        let approach_checker = if free.is_free(start) {
+            &free
+        } else {
+            &unpadded
+        };
+        let raw_a = self.rrt(
+            approach_checker,
+            start,
+            &q_pre,
+            PickSegment::Approach,
+            deadline,
+            rng,
+        )?;
 
         // 3. Lift with the parcel.
         let lifted = Translation3::new(0.0, 0.0, p.lift_height) * grasp;
@@ -573,8 +613,14 @@ impl PickPlanner {
         };
         let turn = az(&self.drop_top) - az(&grasp);
         let mut place = None;
-        for extra in [0.0, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, std::f64::consts::PI] {
-            let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn + extra) * grasp.rotation;
+        for extra in [
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            -std::f64::consts::FRAC_PI_2,
+            std::f64::consts::PI,
+        ] {
+            let rot =
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn + extra) * grasp.rotation;
             // Lowest point of the held parcel below the TCP with this orientation.
             let parcel = Isometry3::from_parts(Translation3::identity(), rot) * held.grip;
             let h = held.size / 2.0;
@@ -593,7 +639,11 @@ impl PickPlanner {
                 rot,
             );
             let above = Translation3::new(0.0, 0.0, p.above_drop) * place_pose;
-            for q_above in self.ik_sorted(&above, &q_lifted).into_iter().take(p.ik_attempts) {
+            for q_above in self
+                .ik_sorted(&above, &q_lifted)
+                .into_iter()
+                .take(p.ik_attempts)
+            {
                 if !holding_padded.is_free(&q_above) {
                     continue;
                 }
@@ -608,8 +658,14 @@ impl PickPlanner {
         }
         let (q_above, down_line, place_pose) = place.ok_or(CandidateFailure::NoPlace)?;
         let q_place = *down_line.last().expect("at least one step");
-        let raw_t =
-            self.rrt(&holding_padded, &q_lifted, &q_above, PickSegment::Transfer, deadline, rng)?;
+        let raw_t = self.rrt(
+            &holding_padded,
+            &q_lifted,
+            &q_above,
+            PickSegment::Transfer,
+            deadline,
+            rng,
+        )?;
 
         // 5. Up and back to the scan pose (the parcel left on the table).
         let up_pose = Translation3::new(0.0, 0.0, p.approach_distance) * place_pose;
@@ -620,8 +676,14 @@ impl PickPlanner {
                 RrtError::StartInCollision,
             ))?;
         let q_up = *up_line.last().expect("at least one step");
-        let raw_r =
-            self.rrt(&empty_after, &q_up, &p.scan_pose, PickSegment::Retreat, deadline, rng)?;
+        let raw_r = self.rrt(
+            &empty_after,
+            &q_up,
+            &p.scan_pose,
+            PickSegment::Retreat,
+            deadline,
+            rng,
+        )?;
         let first_solution_s = t0.elapsed().as_secs_f64();
 
         // Shortcutting of the free-space parts (the straight parts are kept as they are).
@@ -629,8 +691,19 @@ impl PickPlanner {
         let mut a = raw_a;
         let mut t = raw_t;
         let mut r = raw_r;
-        for (path, checker) in [(&mut a, &free), (&mut t, &holding_padded), (&mut r, &empty_after)] {
-            shortcut(checker, path, p.shortcut_attempts, p.rrt.check_step, rng, deadline);
+        for (path, checker) in [
+            (&mut a, approach_checker),
+            (&mut t, &holding_padded),
+            (&mut r, &empty_after),
+        ] {
+            shortcut(
+                checker,
+                path,
+                p.shortcut_attempts,
+                p.rrt.check_step,
+                rng,
+                deadline,
+            );
         }
         let length = path_length(&a) + path_length(&t) + path_length(&r);
         let straight_len = |from: &Joints, line: &[Joints]| {

@@ -1,0 +1,190 @@
+//! Pick planning in the reference cell against the snapshot of a simulated top-down scan:
+//! the benchmark's small version (JSON fields, every query solved) and the plans' geometry
+//! checked independently of the planner (limits, collision-free edges with the query of each
+//! part, the grasp reached exactly, the parcel over the drop-off).
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use kiste_collision_model::{Query, ToolGeometry};
+use kiste_interfaces::picking::{GraspCandidate, PickSegment};
+use kiste_planner::bench::{bench_world, random_candidates, run_bench};
+use kiste_planner::{PickParams, distance, max_abs_diff};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+
+fn scene_file() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/cells/reference-scene.ron"
+    ))
+}
+
+#[test]
+fn small_benchmark_solves_every_query_and_reports_its_fields() {
+    let (report, plans) = run_bench(&scene_file(), 5, 1, 5.0).unwrap();
+    let json = serde_json::to_value(&report).unwrap();
+    println!("{}", serde_json::to_string_pretty(&json).unwrap());
+    for field in [
+        "total",
+        "solved",
+        "time_to_first_solution_s",
+        "planning_s",
+        "length_before_shortcut_rad",
+        "length_after_shortcut_rad",
+        "shortcut_reduction_percent",
+        "snapshot_boxes",
+    ] {
+        assert!(json.get(field).is_some(), "field {field} missing");
+    }
+    for stat in ["median", "p99"] {
+        assert!(json["time_to_first_solution_s"][stat].as_f64().unwrap() > 0.0);
+    }
+    assert_eq!(report.total, 5);
+    assert_eq!(report.solved, report.total, "{:?}", report.failures);
+    assert_eq!(plans.len(), 5);
+    assert!(report.snapshot_boxes > 0 && report.visible_parcels > 0);
+    for p in &plans {
+        assert!(p.length <= p.raw_length + 1e-9);
+        assert!(p.first_solution_s <= p.planning_s);
+    }
+}
+
+#[test]
+fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
+    let world = bench_world(&scene_file(), PickParams::default()).unwrap();
+    let planner = &world.planner;
+    let robot = planner.robot();
+    let scan = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut planned = 0;
+    // A list over all visible faces, so the planner has to find the feasible ones.
+    let candidates: Vec<GraspCandidate> = world
+        .faces
+        .iter()
+        .flat_map(|(_, f, h)| random_candidates(f, *h, 1, &mut rng))
+        .collect();
+    for skip in 0..3 {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let plan = planner
+            .plan(&scan, &candidates[skip * 2..], deadline, &mut rng)
+            .unwrap_or_else(|f| panic!("no plan: {:?}", f.reasons));
+        planned += 1;
+        let wps = &plan.waypoints;
+        assert!(wps.len() <= planner.params().max_waypoints);
+        assert!(wps.iter().all(|w| planner.within_limits(&w.position)));
+        assert_eq!(wps[0].position, scan, "starts at the start");
+        assert_eq!(wps.last().unwrap().position, scan, "ends at the scan pose");
+        // Segments in order, each starting where the previous ended, ending with a stop.
+        let seg: Vec<u32> = wps.iter().map(|w| w.segment).collect();
+        assert!(seg.windows(2).all(|s| s[0] <= s[1]));
+        for s in [
+            PickSegment::Approach,
+            PickSegment::Transfer,
+            PickSegment::Retreat,
+        ] {
+            let idx: Vec<usize> = (0..wps.len()).filter(|&i| seg[i] == s as u32).collect();
+            assert!(idx.len() >= 2, "{s:?} has waypoints");
+            assert_eq!(wps[*idx.last().unwrap()].stop, 1, "{s:?} ends at rest");
+        }
+        let approach_end = seg.iter().rposition(|&s| s == 0).unwrap();
+        let q_grasp = wps[approach_end].position;
+        assert_eq!(
+            wps[approach_end + 1].position,
+            q_grasp,
+            "transfer starts at the grasp"
+        );
+        // The grasp is reached exactly, with the cup axis along the grasp's z.
+        let g = kiste_scene::component::pose_from_msg(&plan.grasp.pose).unwrap();
+        let tcp = robot.tcp(&q_grasp);
+        assert!((tcp.translation.vector - g.translation.vector).norm() < 1e-6);
+        assert!(tcp.rotation.angle_to(&g.rotation) < 1e-6);
+        // The place pose: the TCP over the drop-off table, the held parcel above its top.
+        let transfer_end = seg.iter().rposition(|&s| s == 1).unwrap();
+        let place = robot.tcp(&wps[transfer_end].position);
+        let (tx, ty) = (place.translation.x, place.translation.y);
+        assert!(
+            (tx - 0.2).abs() < 0.4 && (ty + 1.9).abs() < 0.5,
+            "over the table: {tx} {ty}"
+        );
+        assert!(place.translation.z > 0.75);
+        // Every edge is free for the robot with its gripper (the straight approach with the
+        // cup on the surface excepted: checked with the grasp zone), the transfer also with
+        // the held parcel.
+        let (held, zone) = planner.estimate_parcel(&g);
+        let approach_q = Query::default();
+        let touching = Query {
+            tool_tip_clearance: planner.params().tip_clearance,
+            grasp_zone: Some(zone),
+            ..Query::default()
+        };
+        let holding = Query {
+            held: Some(held),
+            grasp_zone: Some(zone),
+            ..Query::default()
+        };
+        let after = Query {
+            grasp_zone: Some(zone),
+            ..Query::default()
+        };
+        let step = planner.params().rrt.check_step;
+        let pre_index = (0..approach_end).rev().find(|&i| wps[i].stop == 1).unwrap();
+        for i in 0..wps.len() - 1 {
+            let (a, b) = (&wps[i].position, &wps[i + 1].position);
+            let q = match seg[i + 1] {
+                0 if i >= pre_index => &touching,
+                0 => &approach_q,
+                1 => &holding,
+                _ => &after,
+            };
+            assert!(
+                robot.segment_free(planner.world(), a, b, step, q).unwrap(),
+                "edge {i} ({:?}) collides: {:?}",
+                seg[i + 1],
+                robot
+                    .first_collision_on_segment(planner.world(), a, b, step, q)
+                    .unwrap()
+                    .map(|(t, c)| (t, robot.describe(planner.world(), &c)))
+            );
+        }
+        // Straight parts are straight in Cartesian space: the approach's TCP stays on the
+        // grasp's z axis.
+        for w in &wps[pre_index..=approach_end] {
+            let p = g.inverse() * robot.tcp(&w.position);
+            assert!(p.translation.x.hypot(p.translation.y) < 1e-6);
+            assert!(
+                p.translation.z <= 1e-9
+                    && p.translation.z >= -planner.params().approach_distance - 1e-6
+            );
+        }
+        assert!(
+            wps.windows(2)
+                .all(|w| max_abs_diff(&w[0].position, &w[1].position) <= 3.5)
+        );
+        assert!(plan.length > 0.0 && plan.length >= distance(&scan, &q_grasp));
+    }
+    assert_eq!(planned, 3);
+    // The gripper the bench uses is the configured default.
+    assert_eq!(robot.tool(), &ToolGeometry::suction_cup_60());
+}
+
+#[test]
+fn no_candidate_and_infeasible_candidates_are_reported() {
+    let world = bench_world(&scene_file(), PickParams::default()).unwrap();
+    let planner = &world.planner;
+    let scan = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let deadline = Instant::now() + Duration::from_secs(2);
+    let empty = planner.plan(&scan, &[], deadline, &mut rng).unwrap_err();
+    assert_eq!(empty.tried, 0);
+    // A grasp under the container floor and one with a NaN pose.
+    let mut below = random_candidates(&world.faces[0].1, world.faces[0].2, 1, &mut rng)[0];
+    below.pose.z = -0.5;
+    let mut nan = below;
+    nan.pose.qw = f64::NAN;
+    let f = planner
+        .plan(&scan, &[below, nan], deadline, &mut rng)
+        .unwrap_err();
+    assert_eq!(f.tried, 2);
+    assert_eq!(f.reasons[1].1, kiste_planner::CandidateFailure::BadPose);
+}
