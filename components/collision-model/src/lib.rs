@@ -58,6 +58,7 @@
 
 pub mod bvh;
 pub mod cell;
+pub mod component;
 pub mod contents;
 pub mod error;
 pub mod robot;
