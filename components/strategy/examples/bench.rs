@@ -85,15 +85,28 @@ fn main() -> Result<(), String> {
         &config.collision,
     )?;
     filter.world_mut().set_scene(&scene);
+    let tilted = Strategy::new(StrategyConfig {
+        approach_tilt: 0.15,
+        ..config.clone()
+    })?;
     let strategy = Strategy::new(config)?;
     let header = GraspListHeader {
         container_pose: pose_from_isometry(&scene.container().pose),
         candidates: grasps.len() as u32,
         ..GraspListHeader::default()
     };
-    for (name, collision) in [
-        ("no_collision_filter", None),
-        ("true_parcels", Some(&filter as &dyn CollisionFilter)),
+    for (name, strategy, collision) in [
+        ("no_collision_filter", &strategy, None),
+        (
+            "true_parcels",
+            &strategy,
+            Some(&filter as &dyn CollisionFilter),
+        ),
+        (
+            "true_parcels_tilt_0.15",
+            &tilted,
+            Some(&filter as &dyn CollisionFilter),
+        ),
     ] {
         let mut times = Vec::with_capacity(runs);
         let mut ranking = None;

@@ -35,6 +35,12 @@ pub struct StrategyConfig {
     /// suction cup: that many evenly spaced angles; a two-finger gripper: 0 and π only).
     /// The ranked candidate carries the rotated pose its `joints` reach.
     pub suction_yaw_samples: u32,
+    /// When no untilted option passes, options with the gripper's axis tilted by this much
+    /// (rad) from the grasp's approach axis are tried, in every rotation (0: never). A
+    /// suction cup seals up to a few degrees off the face normal; the tilt lets the arm
+    /// reach past a container wall. The approach-angle filter and term use the grasp's own
+    /// axis.
+    pub approach_tilt: f64,
     /// The container, for the position terms of the quality function. Replaced by the
     /// cell file's container when `cell` is given.
     pub container: ContainerShape,
@@ -61,6 +67,7 @@ impl Default for StrategyConfig {
             pre_grasp_distance: 0.15,
             max_approach_joint_step: 0.8,
             suction_yaw_samples: 12,
+            approach_tilt: 0.0,
             container: ContainerShape::default(),
             cell: None,
             quality: default_quality(),
@@ -302,6 +309,10 @@ impl StrategyConfig {
             return Err(ConfigError::new("pre_grasp_distance", "must be >= 0"));
         }
         positive("max_approach_joint_step", self.max_approach_joint_step)?;
+        finite("approach_tilt", self.approach_tilt)?;
+        if !(0.0..=0.5).contains(&self.approach_tilt) {
+            return Err(ConfigError::new("approach_tilt", "must be in 0..=0.5 rad"));
+        }
         if !(1..=360).contains(&self.suction_yaw_samples) {
             return Err(ConfigError::new(
                 "suction_yaw_samples",

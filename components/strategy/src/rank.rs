@@ -11,8 +11,9 @@ use nalgebra::{Isometry3, Point3, Quaternion, Translation3, Unit, UnitQuaternion
 
 use crate::config::{ContainerShape, StrategyConfig, Term};
 
-/// At most this many (rotation, IK branch) options are checked per candidate, nearest to
-/// the reference configuration first: bounds the collision checks a candidate can cost.
+/// At most this many (rotation, IK branch) options are checked per candidate and tilt,
+/// nearest to the reference configuration first: bounds the collision checks a candidate
+/// can cost.
 pub const MAX_OPTIONS: usize = 24;
 
 /// The collision filter the strategy asks (implemented on the collision model's snapshot).
@@ -254,6 +255,8 @@ struct GraspOption {
     pose: Isometry3<f64>,
     joints: Joints,
     distance: f64,
+    /// 0 untilted, 1 tilted by `approach_tilt`.
+    level: usize,
 }
 
 impl Strategy {
@@ -346,26 +349,44 @@ impl Strategy {
             return Err(DropReason::ApproachAngle);
         }
 
-        // Every (rotation, branch) option, nearest to the reference first.
+        // Every (tilt, rotation, branch) option: untilted first, then the tilted ones
+        // (the cup's axis tilted by `approach_tilt` towards every rotation's x axis), each
+        // group nearest to the reference first and at most MAX_OPTIONS long.
         let reference = self.config.reference_joints;
         let mut options: Vec<GraspOption> = Vec::new();
-        for r in self.rotations(kind) {
-            let rotated = Isometry3::from_parts(pose.translation, pose.rotation * r);
-            for q in self.model.ik(&rotated).iter() {
-                options.push(GraspOption {
-                    pose: rotated,
-                    joints: *q,
-                    distance: joint_distance(q, &reference),
-                });
+        let tilt = self.config.approach_tilt;
+        let levels: &[f64] = if tilt > 0.0 { &[0.0, tilt] } else { &[0.0] };
+        for (level, t) in levels.iter().enumerate() {
+            for r in self.rotations(kind) {
+                let rot =
+                    pose.rotation * r * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), *t);
+                let rotated = Isometry3::from_parts(pose.translation, rot);
+                for q in self.model.ik(&rotated).iter() {
+                    options.push(GraspOption {
+                        pose: rotated,
+                        joints: *q,
+                        distance: joint_distance(q, &reference),
+                        level,
+                    });
+                }
             }
         }
         if options.is_empty() {
             return Err(DropReason::NoIk);
         }
-        options.sort_by(|a, b| a.distance.total_cmp(&b.distance));
+        options.sort_by(|a, b| {
+            a.level
+                .cmp(&b.level)
+                .then(a.distance.total_cmp(&b.distance))
+        });
         let mut furthest = DropReason::PreGrasp;
         let mut chosen = None;
-        for o in options.iter().take(MAX_OPTIONS) {
+        let mut per_level = [0usize; 2];
+        for o in &options {
+            if per_level[o.level] >= MAX_OPTIONS {
+                continue;
+            }
+            per_level[o.level] += 1;
             let pre_pose = self.pre_grasp_pose(&o.pose);
             let Some(pre) = self.model.ik_nearest(&pre_pose, &o.joints) else {
                 continue;

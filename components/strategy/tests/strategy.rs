@@ -384,3 +384,53 @@ fn the_component_declares_its_ports() {
     let names: Vec<&str> = d.ports.iter().map(|p| p.name.as_str()).collect();
     assert_eq!(names, ["grasps", "snapshot", "ranked"]);
 }
+
+#[test]
+fn a_tilted_cup_is_tried_when_every_untilted_option_collides() {
+    let model = kiste_robot_model::RobotModel::kr150_r3100_2().unwrap();
+    let mut tcp_model = model.clone();
+    tcp_model
+        .set_tool(Isometry3::translation(0.0, 0.0, 0.25))
+        .unwrap();
+    // Blocks every configuration whose cup axis points straight down.
+    let straight = Blocks(move |q: &Joints, _| {
+        let axis = tcp_model.fk(q).rotation * Vector3::z();
+        (axis + Vector3::z()).norm() < 1e-6
+    });
+    let c = grasp(0, 2.0, 0.1, 0.8, 0.0);
+    let container = Isometry3::translation(2.0, 0.0, 0.0);
+    let plain = strategy(StrategyConfig::default());
+    assert!(
+        plain
+            .evaluate(&c, Some(&container), Some(&straight))
+            .is_err()
+    );
+    let tilted = strategy(StrategyConfig {
+        approach_tilt: 0.1,
+        ..StrategyConfig::default()
+    });
+    let a = tilted
+        .evaluate(&c, Some(&container), Some(&straight))
+        .unwrap();
+    let pose = isometry_from_pose(&a.candidate.pose).unwrap();
+    let axis = pose.rotation * Vector3::z();
+    assert!((axis.dot(&-Vector3::z()).acos() - 0.1).abs() < 1e-9);
+    // Same contact point; the joints reach the tilted pose.
+    assert!((pose.translation.vector - Vector3::new(2.0, 0.1, 0.8)).norm() < 1e-12);
+    let tcp = tilted.model().fk(&a.candidate.joints);
+    assert!((tcp.translation.vector - pose.translation.vector).norm() < 1e-6);
+    // Without obstacles the untilted option is taken.
+    let free = tilted.evaluate(&c, Some(&container), None).unwrap();
+    let axis = isometry_from_pose(&free.candidate.pose).unwrap().rotation * Vector3::z();
+    assert!((axis + Vector3::z()).norm() < 1e-9);
+    assert_eq!(
+        StrategyConfig {
+            approach_tilt: 0.7,
+            ..StrategyConfig::default()
+        }
+        .validate()
+        .unwrap_err()
+        .field,
+        "approach_tilt"
+    );
+}
