@@ -430,13 +430,15 @@ impl<'s> Validator<'_, 's> {
                 }
                 Some(d)
             }
-            (Err(why), None) => {
+            (Err(_), None) => {
+                // Without an executable only built-in types exist: the hint lists them.
                 let known = self.catalog.type_names();
                 let help = hint(&ty.value, known.iter().map(String::as_str));
                 self.report.error(
                     ty.offset,
                     format!(
-                        "component '{name}': unknown component type '{}'{help}: {why}",
+                        "component '{name}': unknown component type '{}'{help}; an external \
+                         component needs `executable: \"path\"`",
                         ty.value
                     ),
                 );
