@@ -116,7 +116,7 @@ pub fn bench_world_from(
 ) -> Result<BenchWorld, String> {
     let scene = Scene::load(desc).map_err(|e| e.to_string())?;
     let mut planner = PickPlanner::for_cell(desc, tool, params).map_err(|e| e.to_string())?;
-    let container = scene.container().clone();
+    let container = *scene.container();
     let c = container.pose;
     let (sx, sy) = (container.inner_size.x, container.inner_size.y);
     let mut points = Vec::new();

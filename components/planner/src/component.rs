@@ -233,54 +233,74 @@ impl PlannerConfig {
     }
 }
 
-/// The `planner` component (see the module docs).
-pub struct PlannerComponent {
-    config: PlannerConfig,
-    request: Input<PlanRequest>,
-    grasps: SliceInput<GraspListHeader, GraspCandidate>,
-    snapshot: SliceInput<CollisionSnapshotHeader, CollisionBox>,
-    plan: SliceOutput<PickPlanHeader, PlanWaypoint>,
-    planner: Option<PickPlanner>,
+/// The request handling of the component without ports: the newest grasp list and snapshot,
+/// and the decision for a request (wait, refuse, or plan). Tests and tools drive it directly.
+pub struct RequestHandler {
+    planner: PickPlanner,
     list: Option<(GraspListHeader, Vec<GraspCandidate>)>,
     snapshot_version: Option<u64>,
-    pending: Option<(PlanRequest, Instant)>,
-    last_answered: u64,
+    max_budget_s: f64,
+    wait_s: f64,
+    seed: u64,
 }
 
-impl PlannerComponent {
-    fn answer(
-        &mut self,
-        req: &PlanRequest,
-        status: PlanStatus,
-        header: PickPlanHeader,
-        waypoints: &[PlanWaypoint],
-    ) -> Result<(), ComponentError> {
-        let h = PickPlanHeader {
-            stamp_ns: kiste_realtime::time::monotonic_ns(),
-            request_id: req.request_id,
-            status: status as u32,
-            waypoints: waypoints.len() as u32,
-            snapshot_version: self.snapshot_version.unwrap_or(0),
-            ..header
-        };
-        self.last_answered = req.request_id;
-        tracing::info!(
-            request = req.request_id,
-            status = status.as_str(),
-            waypoints = waypoints.len(),
-            rank = h.rank,
-            tried = h.tried,
-            planning_s = h.planning_s,
-            "plan"
-        );
-        Ok(self.plan.write(h, waypoints)?)
+impl RequestHandler {
+    /// A handler planning with `planner`; budgets capped at `max_budget_s`, requests wait at
+    /// most `wait_s` for their grasp list and snapshot.
+    pub fn new(planner: PickPlanner, max_budget_s: f64, wait_s: f64, seed: u64) -> Self {
+        RequestHandler {
+            planner,
+            list: None,
+            snapshot_version: None,
+            max_budget_s,
+            wait_s,
+            seed,
+        }
     }
 
-    fn try_plan(&mut self, req: PlanRequest, since: Instant) -> Result<(), ComponentError> {
-        let Some(planner) = self.planner.as_ref() else {
-            return Err(ComponentError::new("planner not configured"));
+    /// The planner.
+    pub fn planner(&self) -> &PickPlanner {
+        &self.planner
+    }
+
+    /// Applies a received snapshot (validated; a bad one is refused and the old one kept).
+    pub fn set_snapshot(
+        &mut self,
+        header: &CollisionSnapshotHeader,
+        boxes: &[CollisionBox],
+    ) -> Result<(), kiste_collision_model::CollisionError> {
+        self.planner.set_snapshot(header, boxes)?;
+        self.snapshot_version = Some(header.version);
+        Ok(())
+    }
+
+    /// Keeps a received ranked grasp list.
+    pub fn set_grasps(&mut self, header: &GraspListHeader, candidates: &[GraspCandidate]) {
+        self.list = Some((*header, candidates.to_vec()));
+    }
+
+    /// The answer to `req` after it waited `waited_s`: `None` to keep waiting for a grasp
+    /// list or snapshot new enough, otherwise the plan header (status, `request_id` echoed)
+    /// and its waypoints.
+    pub fn handle(
+        &self,
+        req: &PlanRequest,
+        waited_s: f64,
+    ) -> Option<(PickPlanHeader, Vec<PlanWaypoint>)> {
+        let answer = |status: PlanStatus, h: PickPlanHeader, w: Vec<PlanWaypoint>| {
+            Some((
+                PickPlanHeader {
+                    stamp_ns: kiste_realtime::time::monotonic_ns(),
+                    request_id: req.request_id,
+                    status: status as u32,
+                    waypoints: w.len() as u32,
+                    snapshot_version: self.snapshot_version.unwrap_or(0),
+                    ..h
+                },
+                w,
+            ))
         };
-        let waited = since.elapsed().as_secs_f64();
+        let none = PickPlanHeader::default();
         let list_ok = req.grasp_given == 1
             || self
                 .list
@@ -290,32 +310,25 @@ impl PlannerComponent {
             .snapshot_version
             .is_some_and(|v| v >= req.snapshot_version);
         if !(list_ok && snap_ok) {
-            if waited < self.config.wait_s {
-                self.pending = Some((req, since));
-                return Ok(());
+            if waited_s < self.wait_s {
+                return None;
             }
-            return self.answer(&req, PlanStatus::NoSnapshot, PickPlanHeader::default(), &[]);
+            return answer(PlanStatus::NoSnapshot, none, Vec::new());
         }
-        let budget = if req.budget_s.is_finite() && req.budget_s > 0.0 {
-            req.budget_s.min(self.config.max_budget_s)
-        } else {
-            return self.answer(&req, PlanStatus::BadRequest, PickPlanHeader::default(), &[]);
-        };
-        if !planner.within_limits(&req.start) {
-            return self.answer(&req, PlanStatus::BadRequest, PickPlanHeader::default(), &[]);
+        if !(req.budget_s.is_finite() && req.budget_s > 0.0) {
+            return answer(PlanStatus::BadRequest, none, Vec::new());
         }
-        if !planner.start_free(&req.start) {
-            return self.answer(
-                &req,
-                PlanStatus::StartInCollision,
-                PickPlanHeader::default(),
-                &[],
-            );
+        let budget = req.budget_s.min(self.max_budget_s);
+        if !self.planner.within_limits(&req.start) {
+            return answer(PlanStatus::BadRequest, none, Vec::new());
+        }
+        if !self.planner.start_free(&req.start) {
+            return answer(PlanStatus::StartInCollision, none, Vec::new());
         }
         let (candidates, cloud_sequence): (Vec<GraspCandidate>, u64) = if req.grasp_given == 1 {
             (vec![req.grasp], req.cloud_sequence)
         } else {
-            let (h, list) = self.list.as_ref().expect("checked above");
+            let (h, list) = self.list.as_ref()?;
             (
                 list.iter().skip(req.skip as usize).copied().collect(),
                 h.cloud_sequence,
@@ -323,14 +336,17 @@ impl PlannerComponent {
         };
         let base = PickPlanHeader {
             cloud_sequence,
-            ..PickPlanHeader::default()
+            ..none
         };
         if candidates.is_empty() {
-            return self.answer(&req, PlanStatus::NoCandidates, base, &[]);
+            return answer(PlanStatus::NoCandidates, base, Vec::new());
         }
         let deadline = Instant::now() + Duration::from_secs_f64(budget);
-        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed ^ req.request_id);
-        match planner.plan(&req.start, &candidates, deadline, &mut rng) {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ req.request_id);
+        match self
+            .planner
+            .plan(&req.start, &candidates, deadline, &mut rng)
+        {
             Ok(plan) => {
                 let h = PickPlanHeader {
                     grasp: plan.grasp,
@@ -341,7 +357,7 @@ impl PlannerComponent {
                     length: plan.length,
                     ..base
                 };
-                self.answer(&req, PlanStatus::Ok, h, &plan.waypoints)
+                answer(PlanStatus::Ok, h, plan.waypoints)
             }
             Err(f) => {
                 tracing::warn!(request = req.request_id, reasons = ?f.reasons, "no pick plan");
@@ -350,10 +366,22 @@ impl PlannerComponent {
                     planning_s: f.planning_s,
                     ..base
                 };
-                self.answer(&req, PlanStatus::NoPath, h, &[])
+                answer(PlanStatus::NoPath, h, Vec::new())
             }
         }
     }
+}
+
+/// The `planner` component (see the module docs).
+pub struct PlannerComponent {
+    config: PlannerConfig,
+    request: Input<PlanRequest>,
+    grasps: SliceInput<GraspListHeader, GraspCandidate>,
+    snapshot: SliceInput<CollisionSnapshotHeader, CollisionBox>,
+    plan: SliceOutput<PickPlanHeader, PlanWaypoint>,
+    handler: Option<RequestHandler>,
+    pending: Option<(PlanRequest, Instant)>,
+    last_answered: u64,
 }
 
 impl Component for PlannerComponent {
@@ -379,9 +407,7 @@ impl Component for PlannerComponent {
             snapshot: ports.slice_input("snapshot")?,
             plan: ports.slice_output("plan", config.max_waypoints.max(1))?,
             config,
-            planner: None,
-            list: None,
-            snapshot_version: None,
+            handler: None,
             pending: None,
             last_answered: 0,
         })
@@ -408,7 +434,12 @@ impl Component for PlannerComponent {
                 "scan_pose is outside the robot's joint limits",
             ));
         }
-        self.planner = Some(planner);
+        self.handler = Some(RequestHandler::new(
+            planner,
+            self.config.max_budget_s,
+            self.config.wait_s,
+            self.config.seed,
+        ));
         Ok(())
     }
 
@@ -418,16 +449,16 @@ impl Component for PlannerComponent {
     }
 
     fn update(&mut self, _cx: &Context) -> Result<(), ComponentError> {
+        let Some(handler) = self.handler.as_mut() else {
+            return Err(ComponentError::new("planner not configured"));
+        };
         if let Read::New(m) = self.snapshot.read()
-            && let Some(planner) = self.planner.as_mut()
+            && let Err(e) = handler.set_snapshot(m.header, m.data)
         {
-            match planner.set_snapshot(m.header, m.data) {
-                Ok(()) => self.snapshot_version = Some(m.header.version),
-                Err(e) => tracing::warn!("snapshot {} ignored: {e}", m.header.version),
-            }
+            tracing::warn!("snapshot {} ignored: {e}", m.header.version);
         }
         if let Read::New(m) = self.grasps.read() {
-            self.list = Some((*m.header, m.data.to_vec()));
+            handler.set_grasps(m.header, m.data);
         }
         if let Read::New(r) = self.request.read() {
             let r = *r;
@@ -436,8 +467,24 @@ impl Component for PlannerComponent {
                 self.pending = Some((r, Instant::now()));
             }
         }
-        if let Some((req, since)) = self.pending.take() {
-            self.try_plan(req, since)?;
+        let Some((req, since)) = self.pending.take() else {
+            return Ok(());
+        };
+        match handler.handle(&req, since.elapsed().as_secs_f64()) {
+            None => self.pending = Some((req, since)),
+            Some((h, waypoints)) => {
+                self.last_answered = req.request_id;
+                tracing::info!(
+                    request = req.request_id,
+                    status = PlanStatus::from_u32(h.status).map(|s| s.as_str()),
+                    waypoints = waypoints.len(),
+                    rank = h.rank,
+                    tried = h.tried,
+                    planning_s = h.planning_s,
+                    "plan"
+                );
+                self.plan.write(h, &waypoints)?;
+            }
         }
         Ok(())
     }

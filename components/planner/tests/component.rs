@@ -1,0 +1,263 @@
+//! The planner component's request handling without ports: waiting for new-enough inputs,
+//! refusing bad requests, skipping candidates, the plan answering the request.
+
+use std::path::PathBuf;
+
+use kiste_collision_model::{HierarchyParams, ToolGeometry, build_contents};
+use kiste_interfaces::picking::{
+    CollisionSnapshotHeader, GraspCandidate, GraspListHeader, PlanRequest, PlanStatus,
+};
+use kiste_planner::bench::{bench_world, random_candidates};
+use kiste_planner::component::RequestHandler;
+use kiste_planner::{PickParams, PickPlanner, PlannerComponent, PlannerConfig};
+use kiste_realtime::Component;
+use kiste_scene::component::pose_to_msg;
+use kiste_scene::{CellDescription, Ray};
+use nalgebra::{Point3, Vector3};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+
+fn scene_file() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/cells/reference-scene.ron"
+    ))
+}
+
+/// A handler with the reference scene's snapshot (version 7) and a ranked list (cloud 3)
+/// whose first two candidates are unreachable (below the container floor).
+fn setup() -> (RequestHandler, Vec<GraspCandidate>) {
+    let desc = CellDescription::load(&scene_file()).unwrap();
+    let planner =
+        PickPlanner::for_cell(&desc, ToolGeometry::suction_cup_60(), PickParams::default())
+            .unwrap();
+    let world = bench_world(&scene_file(), PickParams::default()).unwrap();
+    // The snapshot as the collision model would publish it.
+    let scene = &world.scene;
+    let c = *scene.container();
+    let mut points = Vec::new();
+    for i in 0..120 {
+        for j in 0..150 {
+            let local = Point3::new(-0.6 + i as f64 * 0.01, -0.75 + j as f64 * 0.01, 3.0);
+            if let Some(h) = scene.cast_ray(&Ray::new(c.pose * local, -Vector3::z(), 5.0)) {
+                points.push(h.point);
+            }
+        }
+    }
+    let (boxes, _) = build_contents(&points, &c, &HierarchyParams::default());
+    let header = CollisionSnapshotHeader {
+        version: 7,
+        container_pose: pose_to_msg(&c.pose),
+        boxes: boxes.len() as u32,
+        ..Default::default()
+    };
+    let mut h = RequestHandler::new(planner, 5.0, 1.0, 3);
+    h.set_snapshot(&header, &boxes).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut list: Vec<GraspCandidate> = world
+        .faces
+        .iter()
+        .flat_map(|(_, f, half)| random_candidates(f, *half, 1, &mut rng))
+        .collect();
+    for (i, c) in list.iter_mut().enumerate().take(2) {
+        c.pose.z = -1.0;
+        c.id = 100 + i as u32;
+    }
+    let lh = GraspListHeader {
+        cloud_sequence: 3,
+        candidates: list.len() as u32,
+        ..Default::default()
+    };
+    h.set_grasps(&lh, &list);
+    (h, list)
+}
+
+fn request(id: u64) -> PlanRequest {
+    PlanRequest {
+        request_id: id,
+        start: PickParams::default().scan_pose,
+        cloud_sequence: 3,
+        snapshot_version: 7,
+        budget_s: 5.0,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn requests_are_answered_with_their_id_and_the_right_status() {
+    let (h, list) = setup();
+    // A plan: the two unreachable candidates are tried first, the third is planned.
+    let (ph, wps) = h.handle(&request(11), 0.0).unwrap();
+    assert_eq!(PlanStatus::from_u32(ph.status), Some(PlanStatus::Ok));
+    assert_eq!(ph.request_id, 11);
+    assert_eq!(ph.waypoints as usize, wps.len());
+    assert!(
+        ph.rank >= 2 && ph.tried == ph.rank + 1,
+        "rank {} tried {}",
+        ph.rank,
+        ph.tried
+    );
+    assert_eq!(ph.grasp, list[ph.rank as usize]);
+    assert_eq!((ph.cloud_sequence, ph.snapshot_version), (3, 7));
+    assert!(ph.length <= ph.raw_length && ph.length > 0.0);
+
+    // skip = 2: the list after the unreachable ones, rank counted after skipping.
+    let skipped = PlanRequest {
+        skip: 2,
+        ..request(12)
+    };
+    let (ph2, _) = h.handle(&skipped, 0.0).unwrap();
+    assert_eq!(PlanStatus::from_u32(ph2.status), Some(PlanStatus::Ok));
+    assert_eq!(ph2.grasp, list[2 + ph2.rank as usize]);
+
+    // The operator's grasp only (unreachable here: NoPath after one try).
+    let given = PlanRequest {
+        grasp_given: 1,
+        grasp: list[0],
+        ..request(13)
+    };
+    let (ph3, w3) = h.handle(&given, 0.0).unwrap();
+    assert_eq!(PlanStatus::from_u32(ph3.status), Some(PlanStatus::NoPath));
+    assert_eq!((ph3.tried, w3.len()), (1, 0));
+
+    // Everything skipped.
+    let all = PlanRequest {
+        skip: list.len() as u32,
+        ..request(14)
+    };
+    assert_eq!(
+        h.handle(&all, 0.0).unwrap().0.status,
+        PlanStatus::NoCandidates as u32
+    );
+
+    // Bad requests: a NaN start, a start outside the limits, no budget.
+    let mut nan = request(15);
+    nan.start[2] = f64::NAN;
+    assert_eq!(
+        h.handle(&nan, 0.0).unwrap().0.status,
+        PlanStatus::BadRequest as u32
+    );
+    let mut out = request(16);
+    out.start[1] = 0.5;
+    assert_eq!(
+        h.handle(&out, 0.0).unwrap().0.status,
+        PlanStatus::BadRequest as u32
+    );
+    let zero = PlanRequest {
+        budget_s: 0.0,
+        ..request(17)
+    };
+    assert_eq!(
+        h.handle(&zero, 0.0).unwrap().0.status,
+        PlanStatus::BadRequest as u32
+    );
+
+    // A start with the arm in the container wall.
+    let mut wall = request(18);
+    wall.start = [0.0, -0.6, 1.2, 0.0, 0.5, 0.0];
+    let (pw, _) = h.handle(&wall, 0.0).unwrap();
+    assert_eq!(
+        PlanStatus::from_u32(pw.status),
+        Some(PlanStatus::StartInCollision)
+    );
+}
+
+#[test]
+fn stale_inputs_make_a_request_wait_then_fail() {
+    let (mut h, _) = setup();
+    let newer_cloud = PlanRequest {
+        cloud_sequence: 4,
+        ..request(21)
+    };
+    assert!(h.handle(&newer_cloud, 0.0).is_none(), "waits for cloud 4");
+    let (ph, _) = h.handle(&newer_cloud, 1.5).unwrap();
+    assert_eq!(
+        PlanStatus::from_u32(ph.status),
+        Some(PlanStatus::NoSnapshot)
+    );
+    assert_eq!(ph.request_id, 21);
+    let newer_snap = PlanRequest {
+        snapshot_version: 8,
+        ..request(22)
+    };
+    assert!(h.handle(&newer_snap, 0.5).is_none());
+    // A corrupt snapshot is refused and the old one kept.
+    let bad = CollisionSnapshotHeader {
+        version: 8,
+        boxes: 1,
+        ..Default::default()
+    };
+    let nan_box = kiste_interfaces::picking::CollisionBox {
+        min: [f64::NAN; 3],
+        max: [0.0; 3],
+    };
+    assert!(h.set_snapshot(&bad, &[nan_box]).is_err());
+    assert!(h.handle(&newer_snap, 0.5).is_none());
+    assert_eq!(
+        h.handle(&request(23), 0.0).unwrap().0.status,
+        PlanStatus::Ok as u32
+    );
+}
+
+#[test]
+fn config_errors_name_the_field() {
+    let ok = PlannerConfig::default();
+    assert!(PlannerComponent::check_config(&ok).is_ok());
+    let cases: Vec<(PlannerConfig, &str)> = vec![
+        (
+            PlannerConfig {
+                approach_distance: f64::NAN,
+                ..ok.clone()
+            },
+            "approach_distance",
+        ),
+        (
+            PlannerConfig {
+                lift_height: -1.0,
+                ..ok.clone()
+            },
+            "lift_height",
+        ),
+        (
+            PlannerConfig {
+                check_step: 0.5,
+                ..ok.clone()
+            },
+            "check_step",
+        ),
+        (
+            PlannerConfig {
+                max_waypoints: 2,
+                ..ok.clone()
+            },
+            "max_waypoints",
+        ),
+        (
+            PlannerConfig {
+                cell: String::new(),
+                ..ok.clone()
+            },
+            "cell",
+        ),
+        (
+            PlannerConfig {
+                max_budget_s: 0.0,
+                ..ok.clone()
+            },
+            "max_budget_s",
+        ),
+    ];
+    for (c, field) in cases {
+        let e = PlannerComponent::check_config(&c).unwrap_err();
+        assert_eq!(e.field, field);
+    }
+    let mut s = ok.clone();
+    s.scan_pose[3] = f64::INFINITY;
+    assert_eq!(
+        PlannerComponent::check_config(&s).unwrap_err().field,
+        "scan_pose[3]"
+    );
+    // Unknown fields are refused.
+    assert!(ron::from_str::<PlannerConfig>("(seed: 2, speed: 3)").is_err());
+    assert_eq!(ron::from_str::<PlannerConfig>("(seed: 2)").unwrap().seed, 2);
+}
