@@ -422,6 +422,8 @@ impl VisionPipeline {
                 return fail(out, Status::NotLocalised, e.to_string());
             }
         };
+        let mut fit = fit;
+        fit.pose = self.resolve_symmetry(&fit.pose, viewpoint);
         out.localise_s = t0.elapsed().as_secs_f64();
         out.vision_pose = Some(fit.pose);
         out.container_pose = Some(fit.pose * self.cell_in_vision);
@@ -461,6 +463,42 @@ impl VisionPipeline {
                 pose: fit.pose,
             }),
         )
+    }
+
+    /// A top-open container looks the same turned by 180° about the vertical through its
+    /// centre: the scan cannot tell its front from its back. Of the two poses this picks
+    /// the one nearest to the guess in yaw, or without a guess the one whose front faces
+    /// the viewpoint (the sensor sees the container from the robot's side, as in the
+    /// reference cell). Front-open containers are returned unchanged.
+    pub fn resolve_symmetry(
+        &self,
+        pose: &Isometry3<f64>,
+        viewpoint: Point3<f64>,
+    ) -> Isometry3<f64> {
+        if self.container.open_side != OpenSide::Top {
+            return *pose;
+        }
+        let flip = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.0, self.container.depth(), 0.0),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
+        );
+        let flipped = pose * flip;
+        let depth_axis = |p: &Isometry3<f64>| {
+            let y = p.rotation * Vector3::y();
+            Vector3::new(y.x, y.y, 0.0)
+        };
+        let keep = match &self.guess {
+            Some(g) => {
+                depth_axis(pose).dot(&depth_axis(g)) >= depth_axis(&flipped).dot(&depth_axis(g))
+            }
+            None => {
+                // Into the container (front to back) should point away from the viewpoint.
+                let centre = pose * Point3::new(0.0, self.container.depth() / 2.0, 0.0);
+                let away = centre - viewpoint;
+                depth_axis(pose).dot(&Vector3::new(away.x, away.y, 0.0)) >= 0.0
+            }
+        };
+        if keep { *pose } else { flipped }
     }
 
     /// True if the world point `p` lies within `guess_radius` of the container's outer
