@@ -544,7 +544,24 @@ impl PickPlanner {
                 ..Query::default()
             },
         };
-        let holding_padded = Checker {
+        // Once the parcel is lifted clear of its column the zone is dropped: the column
+        // reaches down to the container floor, and what lies under the grasped parcel is
+        // still there.
+        let placing = Checker {
+            query: Query {
+                grasp_zone: None,
+                ..holding.query
+            },
+            ..holding
+        };
+        let carrying = Checker {
+            query: Query {
+                padding: p.padding,
+                ..placing.query
+            },
+            ..holding
+        };
+        let carrying_in_zone = Checker {
             query: Query {
                 padding: p.padding,
                 ..holding.query
@@ -555,7 +572,6 @@ impl PickPlanner {
             robot: &self.robot,
             world: &self.world,
             query: Query {
-                grasp_zone: Some(zone),
                 padding: p.padding,
                 ..Query::default()
             },
@@ -644,10 +660,10 @@ impl PickPlanner {
                 .into_iter()
                 .take(p.ik_attempts)
             {
-                if !holding_padded.is_free(&q_above) {
+                if !carrying.is_free(&q_above) {
                     continue;
                 }
-                if let Some(down) = self.straight(&q_above, &above, &place_pose, &holding) {
+                if let Some(down) = self.straight(&q_above, &above, &place_pose, &placing) {
                     place = Some((q_above, down, place_pose));
                     break;
                 }
@@ -658,8 +674,15 @@ impl PickPlanner {
         }
         let (q_above, down_line, place_pose) = place.ok_or(CandidateFailure::NoPlace)?;
         let q_place = *down_line.last().expect("at least one step");
+        // The lift may end with the parcel still within the padding of its column (a tall
+        // estimate): then the transfer starts with the zone.
+        let transfer_checker = if carrying.is_free(&q_lifted) {
+            &carrying
+        } else {
+            &carrying_in_zone
+        };
         let raw_t = self.rrt(
-            &holding_padded,
+            transfer_checker,
             &q_lifted,
             &q_above,
             PickSegment::Transfer,
@@ -693,7 +716,7 @@ impl PickPlanner {
         let mut r = raw_r;
         for (path, checker) in [
             (&mut a, approach_checker),
-            (&mut t, &holding_padded),
+            (&mut t, transfer_checker),
             (&mut r, &empty_after),
         ] {
             shortcut(

@@ -123,9 +123,28 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
             grasp_zone: Some(zone),
             ..Query::default()
         };
-        let after = Query {
-            grasp_zone: Some(zone),
-            ..Query::default()
+        let after = Query::default();
+        let carrying = Query {
+            grasp_zone: None,
+            ..holding
+        };
+        // The lift: from the grasp to the first stop of the transfer.
+        let lift_end = (approach_end + 2..wps.len())
+            .find(|&i| wps[i].stop == 1)
+            .unwrap();
+        // As the planner does: the transfer keeps the zone only if the lifted parcel is not
+        // yet clear of the boxes around its column.
+        let transfer_q = if robot.is_free(
+            planner.world(),
+            &wps[lift_end].position,
+            &Query {
+                padding: planner.params().padding,
+                ..carrying
+            },
+        ) {
+            &carrying
+        } else {
+            &holding
         };
         let step = planner.params().rrt.check_step;
         let pre_index = (0..approach_end).rev().find(|&i| wps[i].stop == 1).unwrap();
@@ -134,7 +153,8 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
             let q = match seg[i + 1] {
                 0 if i >= pre_index => &touching,
                 0 => &approach_q,
-                1 => &holding,
+                1 if i < lift_end => &holding,
+                1 => transfer_q,
                 _ => &after,
             };
             assert!(
