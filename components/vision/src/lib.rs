@@ -2,8 +2,9 @@
 //!
 //! The vision algorithms of the kiste unloading cell (reference: KIT dissertation, sections
 //! 3.2 and 4.2–4.5), as a plain library: point slices (`nalgebra::Point3<f32>`) in,
-//! poses (`nalgebra::Isometry3<f64>`) and scores out. Component wrappers and CLI commands
-//! build on it.
+//! poses (`nalgebra::Isometry3<f64>`) and scores out, and the `vision` component that runs
+//! them on every cloud of a deployment. The CLI commands (`kiste locate`, `kiste grasps`)
+//! build on the same pipeline.
 //!
 //! * [`cloud`]: validated clouds ([`CloudIndex`]) with a kiddo kd-tree and PCA normals.
 //! * [`icp`]: the reference's point-to-point ICP (Fig. 4.11, closed form with the
@@ -17,7 +18,10 @@
 //! * [`two_finger`]: parallel-jaw grasps in height images (Figs. 4.18–4.22).
 //! * [`synthetic`]: seeded synthetic scenes with ground truth (parcels in a container,
 //!   objects on a tray), for tests and the benchmark.
-//! * [`mod@bench`]: the numbers of `kiste bench vision` ([`bench::bench_vision`]).
+//! * [`mod@bench`]: the numbers of `kiste bench vision --synthetic` ([`bench::bench_vision`]).
+//! * [`pipeline`]: one scan in, one grasp list out (localise, clip, empty check, grasps with
+//!   acceptance adapted to the scan's noise), without ports.
+//! * [`component`]: the `vision` component on ports (`cloud` → `grasps`, `clipped`).
 //!
 //! All lengths are metres, angles radians; errors are [`VisionError`] values that name
 //! the file, field or point at fault.

@@ -556,3 +556,146 @@ impl VisionPipeline {
         Ok((candidates, stats.fits, stats.accepted))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::container::{CellContainer, VisionExtras};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn reference_pipeline() -> VisionPipeline {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../configs/cells/reference-cell.ron"
+        );
+        let cell =
+            CellContainer::load(std::path::Path::new(path), &VisionExtras::default()).unwrap();
+        VisionPipeline::new(cell.config.clone(), Some(cell.nominal_vision_pose()))
+            .with_cell_frame(cell.vision_in_cell)
+    }
+
+    /// A horizontal grid with `spacing` and Gaussian-ish noise `sigma` along z.
+    fn noisy_plane(spacing: f64, sigma: f64, n: usize) -> Vec<Point3<f32>> {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        (0..n * n)
+            .map(|i| {
+                // Sum of 12 uniforms - 6: unit variance.
+                let g: f64 = (0..12).map(|_| rng.random::<f64>()).sum::<f64>() - 6.0;
+                Point3::new(
+                    (i % n) as f64 * spacing,
+                    (i / n) as f64 * spacing,
+                    0.5 + sigma * g,
+                )
+                .cast()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn voxel_centroids_average_each_cube_and_thin_keeps_the_limit() {
+        let pts = [
+            Point3::new(0.001f32, 0.001, 0.001),
+            Point3::new(0.003, 0.003, 0.003),
+            Point3::new(0.021, 0.0, 0.0),
+        ];
+        let v = voxel_centroids(&pts, 0.01);
+        assert_eq!(v.len(), 2);
+        assert!((v[0] - Point3::new(0.002, 0.002, 0.002)).norm() < 1e-6);
+        assert_eq!(voxel_centroids(&pts, 0.0).len(), 3);
+        let many: Vec<Point3<f32>> = (0..1001).map(|i| Point3::new(i as f32, 0.0, 0.0)).collect();
+        let t = thin(&many, 100);
+        assert!(t.len() <= 100 && t.len() >= 90, "{}", t.len());
+        assert_eq!(thin(&many, 5000).len(), 1001);
+    }
+
+    #[test]
+    fn scan_quality_measures_spacing_and_noise() {
+        let cloud = CloudIndex::new(&noisy_plane(0.005, 0.001, 80)).unwrap();
+        let q = estimate_scan_quality(&cloud, 400).unwrap();
+        assert!((q.spacing - 0.005).abs() < 1e-4, "{q:?}");
+        // A square grid: the 4th neighbour is as near as the 1st.
+        assert!((q.spacing_far - 0.005).abs() < 1e-3, "{q:?}");
+        assert!((q.noise - 0.001).abs() < 0.0003, "{q:?}");
+        // A 4 mm × 9 mm grid (beams × scan lines): the coarser spacing shows.
+        let grid: Vec<Point3<f32>> = (0..4000)
+            .map(|i| Point3::new((i % 50) as f32 * 0.004, (i / 50) as f32 * 0.009, 0.0))
+            .collect();
+        let q = estimate_scan_quality(&CloudIndex::new(&grid).unwrap(), 400).unwrap();
+        assert!((q.spacing - 0.004).abs() < 1e-4, "{q:?}");
+        assert!((q.spacing_far - 0.009).abs() < 1e-3, "{q:?}");
+        assert!(q.noise < 1e-6, "{q:?}");
+    }
+
+    #[test]
+    fn acceptance_is_only_ever_relaxed() {
+        let acc = SuctionGripper::cup_60().acceptance;
+        let clean = ScanQuality {
+            spacing: 0.002,
+            spacing_far: 0.004,
+            noise: 0.0002,
+        };
+        assert_eq!(
+            adapt_acceptance(&acc, &clean),
+            acc,
+            "a clean dense scan changes nothing"
+        );
+        let noisy = ScanQuality {
+            spacing: 0.004,
+            spacing_far: 0.009,
+            noise: 0.005,
+        };
+        let a = adapt_acceptance(&acc, &noisy);
+        assert!((a.max_plane_error - (1.5f64 * 0.005).powi(2)).abs() < 1e-12);
+        assert!((a.coverage_plane_distance - 0.0125).abs() < 1e-12);
+        assert!(a.max_fitting_error >= acc.max_fitting_error);
+        assert_eq!(a.min_coverage, acc.min_coverage);
+    }
+
+    #[test]
+    fn bad_clouds_are_statuses_not_panics() {
+        let p = reference_pipeline();
+        assert_eq!(p.process(&[], None, 1).status, Status::BadCloud);
+        let nan = vec![Point3::new(f32::NAN, 0.0, 0.0); 1000];
+        let o = p.process(&nan, None, 1);
+        assert_eq!(o.status, Status::BadCloud);
+        assert_eq!(o.dropped, 1000);
+        let line: Vec<Point3<f32>> = (0..1000)
+            .map(|i| Point3::new(1.5 + i as f32 * 1e-3, 0.0, 0.5))
+            .collect();
+        let o = p.process(&line, None, 1);
+        assert_eq!(o.status, Status::BadCloud, "{:?}", o.message);
+        assert!(o.message.unwrap().contains("line") || o.candidates.is_empty());
+        // A bare floor: points, but no container.
+        let floor: Vec<Point3<f32>> = noisy_plane(0.02, 0.001, 100)
+            .iter()
+            .map(|q| Point3::new(q.x + 1.0, q.y - 1.0, 0.0))
+            .collect();
+        let o = p.process(&floor, None, 1);
+        assert_eq!(o.status, Status::NotLocalised, "{:?}", o.message);
+        assert!(o.container_pose.is_none() && o.candidates.is_empty());
+    }
+
+    #[test]
+    fn the_180_degree_twin_of_a_top_open_container_is_resolved() {
+        let mut p = reference_pipeline();
+        let nominal = p.guess.unwrap();
+        let flip = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.0, p.container.depth(), 0.0),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
+        );
+        let twin = nominal * flip;
+        // The twin describes the same box: its origin is the far inner wall.
+        let far = nominal * Point3::new(0.0, p.container.depth(), 0.0);
+        assert!((twin * Point3::origin() - far).norm() < 1e-9);
+        let sensor = Point3::new(1.0, 0.0, 2.9);
+        let back = p.resolve_symmetry(&twin, sensor);
+        assert!(back.rotation.angle_to(&nominal.rotation) < 1e-9);
+        assert!((back.translation.vector - nominal.translation.vector).norm() < 1e-9);
+        // Without a guess: the front faces the sensor.
+        p.guess = None;
+        let back = p.resolve_symmetry(&twin, sensor);
+        assert!(back.rotation.angle_to(&nominal.rotation) < 1e-9);
+        assert_eq!(p.resolve_symmetry(&nominal, sensor), nominal);
+    }
+}
