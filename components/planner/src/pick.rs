@@ -20,7 +20,9 @@ use std::time::Instant;
 use kiste_collision_model::{
     CollisionError, CollisionWorld, GraspZone, HeldParcel, Query, RobotCollider,
 };
-use kiste_interfaces::picking::{CollisionBox, GraspCandidate, PickSegment, PlanWaypoint};
+use kiste_interfaces::picking::{
+    CollisionBox, GraspCandidate, GraspKind, PickSegment, PlanWaypoint,
+};
 use kiste_robot_model::{Joints, RobotModel};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
@@ -125,7 +127,8 @@ pub struct PickPlan {
     /// Waypoints of the three segments in order; each segment starts at the previous one's
     /// last configuration (repeated), so it can be sent to the motion generator on its own.
     pub waypoints: Vec<PlanWaypoint>,
-    /// The candidate planned for.
+    /// The candidate planned for, its pose as planned: possibly turned about the approach
+    /// axis (a round cup is symmetric), which is the pose the robot will take.
     pub grasp: GraspCandidate,
     /// Its index in the list given to [`PickPlanner::plan`].
     pub rank: usize,
@@ -516,8 +519,7 @@ impl PickPlanner {
         let p = &self.params;
         let grasp =
             kiste_scene::component::pose_from_msg(&c.pose).ok_or(CandidateFailure::BadPose)?;
-        let pre = grasp * Translation3::new(0.0, 0.0, -p.approach_distance);
-        let (held, zone) = self.estimate_parcel(&grasp);
+        let (_, zone) = self.estimate_parcel(&grasp);
         let free = Checker {
             robot: &self.robot,
             world: &self.world,
@@ -535,6 +537,46 @@ impl PickPlanner {
                 ..Query::default()
             },
         };
+        // 1. Pre-grasp configuration with a free straight approach: IK solutions nearest to
+        //    the strategy's grasp configuration (if it gave a valid one) or to the start, for
+        //    the grasp as given and, the cup being round (a two-finger grasp symmetric under a
+        //    half turn), rotated about its approach axis.
+        let seed = if self.within_limits(&c.joints)
+            && c.joints.iter().any(|v| *v != 0.0)
+            && (self.robot.tcp(&c.joints).translation.vector - grasp.translation.vector).norm()
+                < 1e-3
+        {
+            c.joints
+        } else {
+            *start
+        };
+        let turns: &[f64] = if c.kind == GraspKind::TwoFinger as u32 {
+            &[0.0, std::f64::consts::PI]
+        } else {
+            &[
+                0.0,
+                std::f64::consts::FRAC_PI_2,
+                -std::f64::consts::FRAC_PI_2,
+                std::f64::consts::PI,
+            ]
+        };
+        let mut approach = None;
+        'turns: for &turn in turns {
+            let g = grasp * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn);
+            let pre = g * Translation3::new(0.0, 0.0, -p.approach_distance);
+            for q_pre in self.ik_sorted(&pre, &seed).into_iter().take(p.ik_attempts) {
+                if !free.is_free(&q_pre) {
+                    continue;
+                }
+                if let Some(line) = self.straight(&q_pre, &pre, &g, &touching) {
+                    approach = Some((g, q_pre, line));
+                    break 'turns;
+                }
+            }
+        }
+        let (grasp, q_pre, approach_line) = approach.ok_or(CandidateFailure::NoApproach)?;
+        // The held parcel hangs under the cup as the chosen grasp holds it.
+        let (held, _) = self.estimate_parcel(&grasp);
         let holding = Checker {
             robot: &self.robot,
             world: &self.world,
@@ -577,18 +619,6 @@ impl PickPlanner {
             },
         };
 
-        // 1. Pre-grasp configuration with a free straight approach.
-        let mut approach = None;
-        for q_pre in self.ik_sorted(&pre, start).into_iter().take(p.ik_attempts) {
-            if !free.is_free(&q_pre) {
-                continue;
-            }
-            if let Some(line) = self.straight(&q_pre, &pre, &grasp, &touching) {
-                approach = Some((q_pre, line));
-                break;
-            }
-        }
-        let (q_pre, approach_line) = approach.ok_or(CandidateFailure::NoApproach)?;
         let q_grasp = *approach_line.last().expect("at least one step");
 
         // 2. Start → pre-grasp. A start within the padding of an obstacle (the robot stopped
@@ -787,7 +817,10 @@ impl PickPlanner {
         }
         Ok(PickPlan {
             waypoints: wps,
-            grasp: *c,
+            grasp: GraspCandidate {
+                pose: kiste_scene::component::pose_to_msg(&grasp),
+                ..*c
+            },
             rank: 0,
             tried: 0,
             first_solution_s,

@@ -97,7 +97,12 @@ fn requests_are_answered_with_their_id_and_the_right_status() {
         ph.rank,
         ph.tried
     );
-    assert_eq!(ph.grasp, list[ph.rank as usize]);
+    assert_eq!(ph.grasp.id, list[ph.rank as usize].id);
+    let (a, b) = (ph.grasp.pose, list[ph.rank as usize].pose);
+    assert!(
+        (a.x - b.x).abs() + (a.y - b.y).abs() + (a.z - b.z).abs() < 1e-9,
+        "same grasp point"
+    );
     assert_eq!((ph.cloud_sequence, ph.snapshot_version), (3, 7));
     assert!(ph.length <= ph.raw_length && ph.length > 0.0);
 
@@ -108,7 +113,7 @@ fn requests_are_answered_with_their_id_and_the_right_status() {
     };
     let (ph2, _) = h.handle(&skipped, 0.0).unwrap();
     assert_eq!(PlanStatus::from_u32(ph2.status), Some(PlanStatus::Ok));
-    assert_eq!(ph2.grasp, list[2 + ph2.rank as usize]);
+    assert_eq!(ph2.grasp.id, list[2 + ph2.rank as usize].id);
 
     // The operator's grasp only (unreachable here: NoPath after one try).
     let given = PlanRequest {
