@@ -19,10 +19,19 @@
 //! ```
 //! use kiste_vision::component::{VisionComponent, VisionConfig};
 //! use kiste_realtime::Component;
-//! let mut c = VisionConfig::default();
+//! let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+//! let mut c = VisionConfig {
+//!     cell: Some(format!("{root}/configs/cells/reference-cell.ron")),
+//!     gripper: format!("{root}/configs/grippers/suction-cup-60.ron"),
+//!     ..VisionConfig::default()
+//! };
 //! assert!(VisionComponent::check_config(&c).is_ok());
 //! c.max_candidates = 0;
 //! assert_eq!(VisionComponent::check_config(&c).unwrap_err().field, "max_candidates");
+//! // The files are read too: a wrong path names its field.
+//! c.max_candidates = 50;
+//! c.gripper = "no/such/gripper.ron".into();
+//! assert_eq!(VisionComponent::check_config(&c).unwrap_err().field, "gripper");
 //! ```
 
 use std::path::Path;
@@ -410,8 +419,10 @@ impl Component for VisionComponent {
         }
     }
 
+    /// Checks the values and reads the files the config names (cell or container, gripper),
+    /// so a wrong path or a broken file is reported by `kiste validate`, naming the field.
     fn check_config(c: &VisionConfig) -> Result<(), ConfigError> {
-        check_values(c)
+        c.build().map(|_| ())
     }
 
     fn new(ports: &mut Ports, config: VisionConfig) -> Result<Self, ComponentError> {
@@ -510,11 +521,16 @@ mod tests {
 
     #[test]
     fn config_checks_name_the_field() {
-        let ok = VisionConfig::default();
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+        let ok = VisionConfig {
+            cell: Some(format!("{root}/configs/cells/reference-cell.ron")),
+            gripper: format!("{root}/configs/grippers/suction-cup-60.ron"),
+            ..VisionConfig::default()
+        };
         assert!(VisionComponent::check_config(&ok).is_ok());
         let field = |c: &VisionConfig| VisionComponent::check_config(c).unwrap_err().field;
         let mut c = ok.clone();
-        c.container = Some("configs/containers/reference-container.ron".into());
+        c.container = Some(format!("{root}/configs/containers/reference-container.ron"));
         assert_eq!(field(&c), "container");
         c.cell = None;
         assert_eq!(field(&c), "initial_guess", "CellPose without a cell");
@@ -532,6 +548,16 @@ mod tests {
         let mut c = ok.clone();
         c.localise.stages[1].rejection.keep_fraction = 0.0;
         assert_eq!(field(&c), "localise.stages[1].rejection.keep_fraction");
+        let mut c = ok.clone();
+        c.cell = Some(format!("{root}/configs/grippers/suction-cup-60.ron"));
+        assert_eq!(field(&c), "cell", "not a cell file");
+        let mut c = ok.clone();
+        c.gripper = format!("{root}/configs/grippers/two-finger-140.ron");
+        assert_eq!(
+            field(&c),
+            "gripper",
+            "the component searches suction grasps"
+        );
         let mut c = ok;
         c.initial_guess = InitialGuess::Pose(PoseConfig {
             xyz: [2.0, 0.0, f64::INFINITY],
