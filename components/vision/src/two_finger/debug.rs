@@ -87,8 +87,9 @@ fn percentile(values: &[f32], q: f64) -> f32 {
 
 impl TwoFingerResult {
     /// Writes `height.png`, `gradient_magnitude.png` and `gradient_direction.png` into
-    /// `dir` (created if missing); grasps are drawn on the direction image as white jaw
-    /// lines joined by a grey closing line.
+    /// `dir` (created if missing); grasps are drawn on both gradient images: green jaw lines
+    /// joined by a red closing line on the grey magnitude, white joined by grey on the
+    /// direction hues.
     pub fn debug_images(&self, dir: &Path) -> Result<(), VisionError> {
         std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
         let img = &self.image;
@@ -97,18 +98,22 @@ impl TwoFingerResult {
         let hi = percentile(&img.data, 1.0);
         write_png(&dir.join("height.png"), w, h, &gray(&img.data, lo, hi))?;
         let mag_hi = percentile(&self.gradient.magnitude, 0.99).max(1e-6);
-        write_png(
-            &dir.join("gradient_magnitude.png"),
-            w,
-            h,
-            &gray(&self.gradient.magnitude, 0.0, mag_hi),
-        )?;
+        let mut magnitude = gray(&self.gradient.magnitude, 0.0, mag_hi);
+        self.draw_grasps(&mut magnitude, w, h, [0, 255, 0], [255, 0, 0]);
+        write_png(&dir.join("gradient_magnitude.png"), w, h, &magnitude)?;
         let mut rgb = Vec::with_capacity(w * h * 3);
         for k in 0..w * h {
             let v = (self.gradient.magnitude[k] / mag_hi).clamp(0.0, 1.0) as f64;
             rgb.extend_from_slice(&hue(self.gradient.direction[k] as f64, v));
         }
-        let px = img.pixel;
+        self.draw_grasps(&mut rgb, w, h, [255, 255, 255], [128, 128, 128]);
+        write_png(&dir.join("gradient_direction.png"), w, h, &rgb)
+    }
+
+    /// Draws every candidate into an RGB8 image of the height image's size: the jaws at the
+    /// approach opening in `jaw`, joined by the closing line in `closing`.
+    fn draw_grasps(&self, rgb: &mut [u8], w: usize, h: usize, jaw: [u8; 3], closing: [u8; 3]) {
+        let px = self.image.pixel;
         for c in &self.candidates {
             let rot = Rotation2::new(c.jaws.angle);
             let to_px = |l: Vector2<f64>| {
@@ -118,24 +123,23 @@ impl TwoFingerResult {
             let half = c.approach_opening / 2.0;
             let hl = c.jaw_length / 2.0;
             draw_line(
-                &mut rgb,
+                rgb,
                 w,
                 h,
                 to_px(Vector2::new(-half, 0.0)),
                 to_px(Vector2::new(half, 0.0)),
-                [128, 128, 128],
+                closing,
             );
             for s in [-half, half] {
                 draw_line(
-                    &mut rgb,
+                    rgb,
                     w,
                     h,
                     to_px(Vector2::new(s, -hl)),
                     to_px(Vector2::new(s, hl)),
-                    [255, 255, 255],
+                    jaw,
                 );
             }
         }
-        write_png(&dir.join("gradient_direction.png"), w, h, &rgb)
     }
 }
