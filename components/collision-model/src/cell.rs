@@ -187,6 +187,8 @@ pub struct CellGeometry {
     fixed: Vec<Obstacle>,
     wall_names: Vec<String>,
     container: ContainerGeometry,
+    /// The container's parts in the container frame (placed by `container_obstacles`).
+    container_parts: Vec<Obstacle>,
     robot_base: Isometry3<f64>,
 }
 
@@ -252,7 +254,24 @@ impl CellGeometry {
             drop_pose * Translation3::new(0.0, 0.0, d.size[2] / 2.0),
         ));
         let container = ContainerGeometry::from_config(&desc.container).map_err(cell_err)?;
+        let at_origin = ContainerGeometry {
+            pose: Isometry3::identity(),
+            ..container
+        };
+        let container_parts = at_origin
+            .parts()
+            .iter()
+            .filter_map(|part| match part.kind {
+                ObjectKind::Container(p) => Some(Obstacle::from_solid(
+                    ObstacleKind::Container(p),
+                    &part.solid,
+                    part.pose,
+                )),
+                _ => None,
+            })
+            .collect();
         Ok(CellGeometry {
+            container_parts,
             name: desc.name.clone(),
             fixed,
             wall_names: desc.walls.iter().map(|w| w.name.clone()).collect(),
@@ -296,21 +315,14 @@ impl CellGeometry {
         &self.fixed
     }
 
-    /// Appends the container's bottom, walls and rim bars placed at `pose` (world frame).
+    /// Appends the container's bottom, walls and rim bars placed at `pose` (world frame);
+    /// allocation-free when `out` has room.
     pub fn container_obstacles(&self, pose: &Isometry3<f64>, out: &mut Vec<Obstacle>) {
-        let placed = ContainerGeometry {
-            pose: *pose,
-            ..self.container
-        };
-        for part in placed.parts() {
-            if let ObjectKind::Container(p) = part.kind {
-                out.push(Obstacle::from_solid(
-                    ObstacleKind::Container(p),
-                    &part.solid,
-                    part.pose,
-                ));
-            }
-        }
+        out.extend(
+            self.container_parts
+                .iter()
+                .map(|o| Obstacle::new(o.kind, o.shape, pose * o.pose)),
+        );
     }
 
     /// A readable name for an obstacle (walls by their name in the cell file).
