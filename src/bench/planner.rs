@@ -1,7 +1,9 @@
-//! `kiste bench planner [--queries N] [--seed S] [--budget SECONDS] [--cell FILE]`: pick
+//! `kiste bench planner [--queries N] [--seed S] [--budget SECONDS] [--cell FILE]
+//! [--gripper TOOL.ron]`: pick
 //! planning in the reference cell (the planner's library benchmark): grasp queries on the
 //! visible top faces of the settled parcels, checked against a snapshot of a simulated scan;
 //! prints solved/total, time to first solution and path lengths before/after shortcutting.
+//! `--gripper` takes a `kiste_collision_model::ToolConfig` (TCP and body cylinders).
 
 use std::path::PathBuf;
 
@@ -17,7 +19,7 @@ pub fn run(args: &[String]) -> i32 {
     let a = match Args::parse(
         "bench planner",
         args,
-        &["queries", "seed", "budget", "cell"],
+        &["queries", "seed", "budget", "cell", "gripper"],
         &[],
     ) {
         Ok(a) => a,
@@ -45,7 +47,31 @@ pub fn run(args: &[String]) -> i32 {
             return 2;
         }
     };
-    match kiste_planner::bench::run_bench(&cell, queries, seed, budget) {
+    let tool = match a.value("gripper") {
+        None => Ok(kiste_collision_model::ToolGeometry::suction_cup_60()),
+        Some(f) => std::fs::read_to_string(f)
+            .map_err(|e| format!("{f}: {e}"))
+            .and_then(|t| {
+                ron::from_str::<kiste_collision_model::ToolConfig>(&t)
+                    .map_err(|e| format!("{f}: {e}"))
+            })
+            .and_then(|c| c.build("gripper").map_err(|e| format!("{f}: {e}"))),
+    };
+    let tool = match tool {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("kiste bench planner: --gripper {e}");
+            return 2;
+        }
+    };
+    let desc = match kiste_scene::CellDescription::load(&cell) {
+        Ok(d) => d,
+        Err(e) => {
+            eprintln!("kiste bench planner: {e}");
+            return 1;
+        }
+    };
+    match kiste_planner::bench::run_bench_in(&desc, tool, queries, seed, budget) {
         Ok((report, _)) => match serde_json::to_string_pretty(&report) {
             Ok(json) => {
                 println!("{json}");

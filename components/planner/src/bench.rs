@@ -81,6 +81,9 @@ pub struct PlannerBenchReport {
     pub waypoints: Stats,
     /// Candidates tried per solved query.
     pub candidates_tried: Stats,
+    /// Visible faces with a complete pick from the scan pose (three grasps on the face
+    /// alone): how much of the pile the arm with this gripper can take right now.
+    pub pickable_faces: usize,
     /// Unsolved queries: index and the failure of each tried candidate.
     pub failures: Vec<String>,
 }
@@ -269,6 +272,16 @@ pub fn run_bench_in(
     }
     let planner = &world.planner;
     let scan = planner.params().scan_pose;
+    if let Ok(Some(contact)) = planner.robot().first_collision(
+        planner.world(),
+        &scan,
+        &kiste_collision_model::Query::default(),
+    ) {
+        return Err(format!(
+            "the scan pose {scan:?} is in collision: {}",
+            planner.robot().describe(planner.world(), &contact)
+        ));
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut report = PlannerBenchReport {
         total: queries,
@@ -332,6 +345,13 @@ pub fn run_bench_in(
                 plans.push(plan);
             }
             Err(f) => report.failures.push(format!("query {q}: {:?}", f.reasons)),
+        }
+    }
+    for (_, face, half) in &world.faces {
+        let cands = random_candidates(face, *half, 3, &mut rng);
+        let deadline = Instant::now() + Duration::from_secs_f64(budget_s);
+        if planner.plan(&scan, &cands, deadline, &mut rng).is_ok() {
+            report.pickable_faces += 1;
         }
     }
     report.time_to_first_solution_s = Stats::of(&first);
