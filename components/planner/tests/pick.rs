@@ -208,3 +208,34 @@ fn no_candidate_and_infeasible_candidates_are_reported() {
     assert_eq!(f.tried, 2);
     assert_eq!(f.reasons[1].1, kiste_planner::CandidateFailure::BadPose);
 }
+
+#[test]
+fn picks_are_deterministic_with_a_seed_and_the_budget_is_kept() {
+    let world = bench_world(&scene_file(), PickParams::default()).unwrap();
+    let planner = &world.planner;
+    let scan = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let candidates: Vec<GraspCandidate> = world
+        .faces
+        .iter()
+        .flat_map(|(_, f, h)| random_candidates(f, *h, 1, &mut rng))
+        .collect();
+    let run = |seed| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let deadline = Instant::now() + Duration::from_secs(30);
+        planner
+            .plan(&scan, &candidates, deadline, &mut rng)
+            .unwrap()
+    };
+    let (a, b) = (run(4), run(4));
+    assert_eq!(a.waypoints, b.waypoints);
+    assert_eq!(
+        (a.rank, a.raw_length, a.length),
+        (b.rank, b.raw_length, b.length)
+    );
+    // A budget that has already run out: no candidate is planned, the failure says so.
+    let f = planner
+        .plan(&scan, &candidates, Instant::now(), &mut rng)
+        .unwrap_err();
+    assert_eq!(f.tried, 0, "{:?}", f.reasons);
+}
