@@ -22,9 +22,44 @@ use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Ports, Read, SliceInput, SliceOutput,
 };
 
-use crate::collision::SnapshotCollision;
+use crate::collision::{SnapshotCollision, SnapshotOf};
 use crate::config::{ContainerShape, StrategyConfig};
 use crate::rank::{CollisionFilter, Strategy};
+
+/// What to do with a grasp list when the collision filter is active.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SnapshotDecision {
+    /// The snapshot of the list's cloud is there: rank with the collision filter.
+    RankWithFilter,
+    /// Not yet: keep the list and wait.
+    Wait,
+    /// Waited long enough, or nothing to check (the list is not `Ok`): rank without it.
+    RankWithoutFilter,
+}
+
+/// Decides for a grasp list whose cloud's snapshot may not have arrived yet: the snapshot
+/// applied last (`snapshot`) must come from the same cloud (sequence and stamp); the list
+/// waits at most `wait_s` (it has waited `waited_ns`).
+pub fn snapshot_decision(
+    list: &GraspListHeader,
+    snapshot: Option<SnapshotOf>,
+    waited_ns: u64,
+    wait_s: f64,
+) -> SnapshotDecision {
+    if list.status != VisionStatus::Ok as u32 || list.candidates == 0 {
+        return SnapshotDecision::RankWithoutFilter;
+    }
+    let matched = snapshot.is_some_and(|s| {
+        s.cloud_sequence == list.cloud_sequence && s.cloud_stamp_ns == list.cloud_stamp_ns
+    });
+    if matched {
+        SnapshotDecision::RankWithFilter
+    } else if waited_ns >= (wait_s * 1e9) as u64 {
+        SnapshotDecision::RankWithoutFilter
+    } else {
+        SnapshotDecision::Wait
+    }
+}
 
 /// A grasp list waiting to be ranked.
 #[derive(Debug, Clone)]
@@ -204,28 +239,30 @@ impl Component for StrategyComponent {
         let Some(p) = self.pending.take() else {
             return Ok(());
         };
-        let filter = match &self.collision {
-            None => false,
-            Some(c) => {
-                let matched = c.snapshot().is_some_and(|s| {
-                    s.cloud_sequence == p.header.cloud_sequence
-                        && s.cloud_stamp_ns == p.header.cloud_stamp_ns
-                });
-                let waited = cx.now_ns.saturating_sub(p.received_ns)
-                    >= (self.config.collision.snapshot_wait * 1e9) as u64;
-                if !matched && !waited {
-                    // Wait for the snapshot of this cloud.
-                    self.pending = Some(p);
-                    return Ok(());
-                }
-                if !matched {
+        let decision = match &self.collision {
+            None => SnapshotDecision::RankWithoutFilter,
+            Some(c) => snapshot_decision(
+                &p.header,
+                c.snapshot(),
+                cx.now_ns.saturating_sub(p.received_ns),
+                self.config.collision.snapshot_wait,
+            ),
+        };
+        let filter = match decision {
+            SnapshotDecision::Wait => {
+                self.pending = Some(p);
+                return Ok(());
+            }
+            SnapshotDecision::RankWithFilter => true,
+            SnapshotDecision::RankWithoutFilter => {
+                if self.collision.is_some() && p.header.status == VisionStatus::Ok as u32 {
                     tracing::warn!(
                         cloud = p.header.cloud_sequence,
                         "no snapshot of this cloud within collision.snapshot_wait: ranked \
                          without the collision filter"
                     );
                 }
-                matched
+                false
             }
         };
         self.publish(&p, filter, cx.now_ns)
@@ -239,5 +276,54 @@ impl Component for StrategyComponent {
         self.strategy = None;
         self.collision = None;
         self.pending = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_list_waits_for_the_snapshot_of_its_own_cloud() {
+        let list = GraspListHeader {
+            cloud_sequence: 5,
+            cloud_stamp_ns: 77,
+            candidates: 3,
+            ..GraspListHeader::default()
+        };
+        let of = |seq, stamp| {
+            Some(SnapshotOf {
+                version: 9,
+                cloud_sequence: seq,
+                cloud_stamp_ns: stamp,
+            })
+        };
+        use SnapshotDecision::*;
+        assert_eq!(snapshot_decision(&list, of(5, 77), 0, 2.0), RankWithFilter);
+        assert_eq!(snapshot_decision(&list, None, 0, 2.0), Wait);
+        // An older snapshot, or one of a restarted sensor's cloud with the same sequence.
+        assert_eq!(
+            snapshot_decision(&list, of(4, 70), 1_000_000_000, 2.0),
+            Wait
+        );
+        assert_eq!(
+            snapshot_decision(&list, of(5, 12), 1_000_000_000, 2.0),
+            Wait
+        );
+        assert_eq!(
+            snapshot_decision(&list, of(4, 70), 2_000_000_000, 2.0),
+            RankWithoutFilter
+        );
+        // Nothing to check: passed on at once.
+        let empty = GraspListHeader {
+            status: VisionStatus::EmptyContainer as u32,
+            ..list
+        };
+        assert_eq!(snapshot_decision(&empty, None, 0, 2.0), RankWithoutFilter);
+        let none = GraspListHeader {
+            candidates: 0,
+            ..list
+        };
+        assert_eq!(snapshot_decision(&none, None, 0, 2.0), RankWithoutFilter);
     }
 }

@@ -59,7 +59,7 @@ pub mod config;
 pub mod rank;
 
 pub use collision::{SnapshotCollision, SnapshotOf};
-pub use component::StrategyComponent;
+pub use component::{SnapshotDecision, StrategyComponent, snapshot_decision};
 pub use config::{
     CollisionConfig, ContainerShape, QualityTerm, StrategyConfig, Term, WorkspaceConfig,
 };
