@@ -457,20 +457,43 @@ impl Component for VisionComponent {
         Ok(())
     }
 
+    /// Answers every cloud that arrived (on a `Buffer` connection several may wait; at
+    /// most [`MAX_CLOUDS_PER_UPDATE`] per call, the rest on the next wake-up).
     fn update(&mut self, cx: &Context) -> Result<(), ComponentError> {
-        let Some(pipeline) = &self.pipeline else {
+        for _ in 0..MAX_CLOUDS_PER_UPDATE {
+            if !self.answer_next(cx)? {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Clouds answered per `update` call at most, so commands are served between bursts.
+pub const MAX_CLOUDS_PER_UPDATE: usize = 4;
+
+impl VisionComponent {
+    /// Processes the next unread cloud, if any, and writes its grasp list (and clipped
+    /// cloud); `Ok(false)` when there was none.
+    fn answer_next(&mut self, cx: &Context) -> Result<bool, ComponentError> {
+        let VisionComponent {
+            config,
+            pipeline,
+            cloud,
+            grasps,
+            clipped,
+        } = self;
+        let Some(pipeline) = pipeline else {
             return Err(ComponentError::new("vision: not configured"));
         };
-        let Read::New(msg) = self.cloud.read() else {
-            return Ok(());
+        let Read::New(msg) = cloud.read() else {
+            return Ok(false);
         };
         let header = *msg.header;
         let outcome = match world_points(&header, msg.data) {
-            Ok((points, sensor)) => pipeline.process(
-                &points,
-                sensor,
-                self.config.seed.wrapping_add(header.sequence),
-            ),
+            Ok((points, sensor)) => {
+                pipeline.process(&points, sensor, config.seed.wrapping_add(header.sequence))
+            }
             Err(why) => {
                 let mut o = pipeline.process(&[], None, 0);
                 o.message = Some(why);
@@ -494,7 +517,7 @@ impl Component for VisionComponent {
             ),
         }
         let (list, candidates) = grasp_list(&outcome, &header, cx.now_ns);
-        self.grasps.write(list, &candidates)?;
+        grasps.write(list, &candidates)?;
         if outcome.container_pose.is_some() {
             let clipped_header = PointCloudHeader {
                 stamp_ns: header.stamp_ns,
@@ -504,14 +527,14 @@ impl Component for VisionComponent {
                 sensor_pose: header.sensor_pose,
                 dropped_points: (outcome.clipped_total - outcome.clipped.len()) as u64,
             };
-            self.clipped.write_with(outcome.clipped.len(), |h, out| {
+            clipped.write_with(outcome.clipped.len(), |h, out| {
                 *h = clipped_header;
                 for (dst, p) in out.iter_mut().zip(&outcome.clipped) {
                     dst.write(PointXYZ::new(p.x, p.y, p.z));
                 }
             })?;
         }
-        Ok(())
+        Ok(true)
     }
 }
 
