@@ -668,7 +668,17 @@ impl Sequencer {
         let cfg_ns = |s: f64| (s * 1e9) as u64;
         match self.phase.clone() {
             Phase::Idle => {
-                if self.robot.is_some() {
+                let Some(r) = self.robot else { return };
+                if r.vacuum_on != 0 || r.vacuum_ok != 0 {
+                    // Started (or restarted) with the vacuum on: a parcel may hang at the
+                    // gripper, and no planned path knows it. Stop; a person clears it.
+                    tracing::warn!(
+                        "the robot reports the vacuum on at start: a parcel may be held; \
+                         not moving (clear the gripper, then restart the sequencer)"
+                    );
+                    self.enter_failed(PickFailure::RobotFault, now);
+                } else if r.velocity.iter().all(|v| v.abs() < 1e-3) {
+                    // At rest: a path left by a former incarnation is finished.
                     self.go_scan(now);
                 }
             }

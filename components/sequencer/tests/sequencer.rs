@@ -935,3 +935,26 @@ fn config_errors_name_the_field() {
         ]
     );
 }
+
+#[test]
+fn a_restarted_sequencer_waits_for_rest_and_never_moves_a_held_parcel() {
+    // The robot still moves (a former incarnation's path): no path until it rests.
+    let mut c = Cell::new(config());
+    c.robot.position = [0.5, -1.0, 1.0, 0.0, 1.0, 0.0];
+    c.robot.velocity[1] = 0.4;
+    c.step(MS);
+    assert_eq!(c.seq.state(), SequencerState::Idle);
+    assert!(c.paths.is_empty());
+    c.robot.velocity[1] = 0.0;
+    c.step(12 * MS);
+    assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+    assert_eq!(c.paths.len(), 1);
+
+    // The vacuum is on at start: a parcel may hang at the gripper.
+    let mut c = Cell::new(config());
+    c.robot.vacuum_on = 1;
+    c.robot.vacuum_ok = 1;
+    c.step(MS);
+    assert_eq!(c.seq.state(), SequencerState::Failed);
+    assert!(c.paths.is_empty() && c.vacuum.is_empty());
+}
