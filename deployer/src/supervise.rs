@@ -391,11 +391,7 @@ impl Supervisor {
                 break;
             }
             self.supervise_once();
-            if self
-                .members
-                .iter()
-                .all(|m| m.child.is_none() && m.restart_at.is_none())
-            {
+            if self.all_ended() {
                 self.logs
                     .deployer_line("every component has ended and none will be restarted");
                 break;
@@ -403,6 +399,13 @@ impl Supervisor {
             std::thread::sleep(Duration::from_millis(20));
         }
         self.shutdown()
+    }
+
+    /// Whether every component has ended and none will be restarted.
+    pub fn all_ended(&self) -> bool {
+        self.members
+            .iter()
+            .all(|m| m.child.is_none() && m.restart_at.is_none())
     }
 
     /// Current statuses by instance (for progress displays).

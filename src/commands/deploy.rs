@@ -1,16 +1,18 @@
 //! `kiste validate` and `kiste deploy`.
 
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 use kiste_deployer::model::ValidDeployment;
 use kiste_deployer::plan::plan;
 use kiste_deployer::rundir::run_dir;
 use kiste_deployer::supervise::{
-    Launch, RunOptions, Supervisor, Swapper, domain_for, report_has_failure,
+    Launch, RunOptions, Supervisor, Swapper, domain_for, report_has_failure, stop_requested,
 };
 use kiste_deployer::validate::validate as validate_file;
 
 use crate::args::{Args, parse_duration};
+use crate::commands::progress::CellObserver;
 use crate::registry::catalog;
 
 /// Validates a deployment file, printing every diagnostic; `Err` is the exit code.
@@ -138,11 +140,19 @@ pub fn deploy(args: &[String]) -> i32 {
             return 1;
         }
     };
+    let quiet = a.flag("quiet");
+    let has_sequencer = deployment.components.iter().any(|c| c.type_name == "sequencer");
     let options = RunOptions {
-        duration,
+        // A cell is supervised here (to follow its sequencer); `run` then only stops it.
+        duration: if has_sequencer {
+            Some(Duration::ZERO)
+        } else {
+            duration
+        },
         log_filter: deployment.log.clone(),
-        quiet: a.flag("quiet"),
+        quiet,
     };
+    let mut cell = None;
     let (report, failed) = match Supervisor::bring_up(&name, Path::new(file), launches, options) {
         Ok(mut sup) => {
             if let Ok(program) = std::env::current_exe() {
@@ -151,8 +161,21 @@ pub fn deploy(args: &[String]) -> i32 {
                     builtin_program: program,
                 });
             }
+            let mut observer = if has_sequencer {
+                CellObserver::open(&deployment, &name)
+            } else {
+                None
+            };
+            if has_sequencer {
+                follow_cell(&mut sup, observer.as_mut(), duration, quiet);
+            }
             let report = sup.run();
             let failed = report_has_failure(&report);
+            if let Some(o) = &observer {
+                let value = o.report(&report);
+                o.print_summary(&value);
+                cell = Some(value);
+            }
             (report, failed)
         }
         Err(e) => {
@@ -164,13 +187,52 @@ pub fn deploy(args: &[String]) -> i32 {
         }
     };
     print_summary(&report);
+    let json = match cell {
+        Some(cell) => {
+            let mut v = serde_json::to_value(&report).unwrap_or_default();
+            v["cell"] = cell;
+            serde_json::to_string_pretty(&v).unwrap_or_else(|_| report.to_json())
+        }
+        None => report.to_json(),
+    };
     if let Some(path) = a.value("report")
-        && let Err(e) = std::fs::write(path, report.to_json())
+        && let Err(e) = std::fs::write(path, json)
     {
         eprintln!("kiste deploy: cannot write report {path}: {e}");
         return 1;
     }
     if failed { 1 } else { 0 }
+}
+
+/// After the sequencer reports the container empty, the cell runs this much longer (the
+/// robot finishes its retreat, the last reports arrive) before it is stopped.
+const DONE_GRACE: Duration = Duration::from_secs(2);
+
+/// Supervises a cell until the duration ends, Ctrl-C arrives, or the job is done; shows the
+/// progress meanwhile.
+fn follow_cell(
+    sup: &mut Supervisor,
+    mut observer: Option<&mut CellObserver>,
+    duration: Option<Duration>,
+    quiet: bool,
+) {
+    let started = Instant::now();
+    while !stop_requested() && duration.is_none_or(|d| started.elapsed() < d) {
+        sup.supervise_once();
+        if let Some(o) = observer.as_deref_mut() {
+            o.poll();
+            if !quiet {
+                o.show(&sup.statuses());
+            }
+            if o.done_for().is_some_and(|d| d >= DONE_GRACE) {
+                break;
+            }
+        }
+        if sup.all_ended() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 fn print_summary(report: &kiste_deployer::report::Report) {

@@ -4,4 +4,5 @@ pub mod cell;
 pub mod deploy;
 pub mod echo;
 pub mod inspect;
+pub mod progress;
 pub mod vision;

@@ -106,7 +106,12 @@ pub struct CollisionMonitor {
     contact: Option<Contact>,
     version: Option<u64>,
     refused: u64,
+    /// The first collisions' contacts with the robot's position, for the stop report.
+    first: [Option<(Contact, Joints)>; FIRST_CONTACTS],
 }
+
+/// Collisions whose contact is kept for [`CollisionMonitor::first_contacts`].
+pub const FIRST_CONTACTS: usize = 8;
 
 impl CollisionMonitor {
     /// Loads the cell and builds the robot; errors name `field` (the config section).
@@ -133,6 +138,7 @@ impl CollisionMonitor {
             contact: None,
             version: None,
             refused: 0,
+            first: [None; FIRST_CONTACTS],
         })
     }
 
@@ -194,6 +200,9 @@ impl CollisionMonitor {
             self.colliding_cycles += 1;
         }
         if started {
+            if let (Some(c), Some(slot)) = (contact, self.first.get_mut(self.collisions as usize)) {
+                *slot = Some((c, *q));
+            }
             self.collisions += 1;
         }
         self.contact = contact;
@@ -218,6 +227,16 @@ impl CollisionMonitor {
     /// Whether the last checked position collided.
     pub fn in_collision(&self) -> bool {
         self.contact.is_some()
+    }
+
+    /// The first [`FIRST_CONTACTS`] collisions, described, with the robot's position then
+    /// (for a report after the loop; allocates).
+    pub fn first_contacts(&self) -> Vec<String> {
+        self.first
+            .iter()
+            .flatten()
+            .map(|(c, q)| format!("{} at q = {q:.3?}", self.describe(c)))
+            .collect()
     }
 
     /// A human description of a contact ("suction cup hits wall \"back fence\"").

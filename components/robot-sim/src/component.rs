@@ -1038,6 +1038,9 @@ impl Component for RobotSimComponent {
                 m.colliding_cycles(),
                 m.refused_samples()
             );
+            for (i, c) in m.first_contacts().iter().enumerate() {
+                tracing::warn!("collision {}: {c}", i + 1);
+            }
         }
     }
 
