@@ -1,5 +1,5 @@
 //! `kiste bench vision [--seed S] [--quick] [--options FILE.ron] [--cell CELL.ron]
-//! [--sensor LASER.ron] [--synthetic]`: the vision benchmark, printed as JSON.
+//! [--sensor LASER.ron] [--trial N] [--synthetic]`: the vision benchmark, printed as JSON.
 //!
 //! By default the scenes come from the simulated cell (the vision issue's setting): the
 //! cell file's container is filled with `parcels` parcels by the scene's physics, scanned by
@@ -38,7 +38,7 @@ use serde::Serialize;
 use crate::args::Args;
 
 const USAGE: &str = "usage: kiste bench vision [--seed S] [--quick] [--options FILE.ron] \
-                     [--cell CELL.ron] [--sensor LASER.ron] [--synthetic]";
+                     [--cell CELL.ron] [--sensor LASER.ron] [--trial N] [--synthetic]";
 
 /// Runs the benchmark; `--quick` is the smoke-test size, `--options` a RON file of
 /// `BenchOptions` (missing fields take their defaults), `--seed` overrides the master seed.
@@ -46,7 +46,7 @@ pub fn run(args: &[String]) -> i32 {
     let a = match Args::parse(
         "bench vision",
         args,
-        &["seed", "options", "cell", "sensor"],
+        &["seed", "options", "cell", "sensor", "trial"],
         &["quick", "synthetic"],
     ) {
         Ok(a) => a,
@@ -95,7 +95,14 @@ pub fn run(args: &[String]) -> i32 {
         let sensor = a
             .value("sensor")
             .unwrap_or("configs/sensors/laser-tilt.ron");
-        bench_cell(Path::new(cell), Path::new(sensor), &opts)
+        let trial = match a.number::<usize>("trial") {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("{e}");
+                return 2;
+            }
+        };
+        bench_cell(Path::new(cell), Path::new(sensor), &opts, trial)
             .and_then(|r| serde_json::to_string_pretty(&r).map_err(|e| e.to_string()))
     };
     match json {
@@ -236,8 +243,9 @@ fn median(v: &mut [f64]) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(0.0)
 }
 
-/// The laser of `path` with the benchmark's noise (its resolution as configured: the
-/// reference cell's 0.25° × 420 lines put 10–15k points of 20 parcels into the container).
+/// The laser of `path` with the benchmark's noise and 400 scan lines (the reference laser's
+/// 0.25° beams × 400 lines put 11–15k points of 20 parcels into the container, the issue's
+/// 10,000–15,000).
 fn bench_laser(path: &Path, noise: f64, seed: u64) -> Result<LaserTiltConfig, String> {
     let config = RangeSensorConfig::load(path).map_err(|e| e.to_string())?;
     let RangeSensorConfig::LaserTilt(mut laser) = config else {
@@ -247,6 +255,7 @@ fn bench_laser(path: &Path, noise: f64, seed: u64) -> Result<LaserTiltConfig, St
         ));
     };
     laser.range_noise_sigma = noise;
+    laser.tilt_steps = 400;
     laser.seed = seed;
     laser.validate().map_err(|e| e.to_string())?;
     Ok(laser)
@@ -283,10 +292,14 @@ fn truth_parcels(scene: &Scene) -> Vec<Parcel> {
 }
 
 /// Runs the benchmark on scenes of the cell `cell_path` (see module docs).
+///
+/// `only_trial`: run just that localisation trial (its failure list then reports it either
+/// way), to look at one trial of a full run again.
 pub fn bench_cell(
     cell_path: &Path,
     sensor_path: &Path,
     opts: &BenchOptions,
+    only_trial: Option<usize>,
 ) -> Result<CellBench, String> {
     let base = CellDescription::load(cell_path).map_err(|e| e.to_string())?;
     let laser_config = bench_laser(sensor_path, opts.noise, opts.seed)?;
@@ -418,8 +431,14 @@ pub fn bench_cell(
         candidate_precision: precise as f64 / cands.max(1) as f64,
     };
 
-    let localisation =
-        bench_cell_localisation(&settled, &pipeline, &mut laser, sensor_origin, opts)?;
+    let localisation = bench_cell_localisation(
+        &settled,
+        &pipeline,
+        &mut laser,
+        sensor_origin,
+        opts,
+        only_trial,
+    )?;
     let degenerate = degenerate_cases();
     let requirements = CellRequirements {
         clipped_10k_15k: infos
@@ -496,15 +515,25 @@ fn bench_cell_localisation(
     laser: &mut LaserTiltScanner,
     sensor_origin: Point3<f64>,
     opts: &BenchOptions,
+    only: Option<usize>,
 ) -> Result<Localisation, String> {
     let n = opts.localisation_trials;
-    let mut rng = SplitMix(opts.seed ^ 0x10ca1);
     let (mut tg, mut tn) = (Vec::new(), Vec::new());
     let (mut eg, mut en) = (Vec::new(), Vec::new());
     let (mut fg, mut fn_) = (0, 0);
     let (mut why_g, mut why_n) = (Vec::new(), Vec::new());
     let (mut scan_pts, mut clip_pts) = (0usize, 0usize);
-    for trial in 0..n {
+    let trials: Vec<usize> = match only {
+        Some(t) => vec![t],
+        None => (0..n).collect(),
+    };
+    for &trial in &trials {
+        // Each trial's poses depend only on (seed, trial): `--trial N` repeats one.
+        let mut rng = SplitMix(
+            (opts.seed ^ 0x10ca1)
+                .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+                .wrapping_add(trial as u64),
+        );
         let desc = &settled[trial % settled.len()];
         let nominal = desc
             .container
@@ -551,13 +580,18 @@ fn bench_cell_localisation(
                     if with_guess {
                         clip_pts += o.clipped_total;
                     }
-                    if !(e.0 <= 1.0 && e.1 <= 0.05) {
+                    if !(e.0 <= 1.0 && e.1 <= 0.05) || only.is_some() {
                         why.push(format!(
-                            "trial {trial}: off by {:.2} mm / {:.3}° (yaw {:.1}°, shift {:.0} mm)",
+                            "trial {trial}: off by {:.2} mm / {:.3}°, {:.1} % of the rim \
+                             explained (container yaw {:.1}°, shift {:.0} mm; guess {:.0} mm / \
+                             {:.1}° off)",
                             e.0,
                             e.1,
+                            o.inlier_fraction * 100.0,
                             yaw.to_degrees(),
-                            shift.norm() * 1e3
+                            shift.norm() * 1e3,
+                            offset.norm() * 1e3,
+                            yaw_err.to_degrees()
                         ));
                     }
                     errors.push(e);
@@ -578,7 +612,7 @@ fn bench_cell_localisation(
         with_guess: summary(tg, &eg, fg, why_g),
         without_guess: summary(tn, &en, fn_, why_n),
         mean_index_ms: 0.0,
-        mean_scan_points: scan_pts as f64 / n.max(1) as f64,
-        mean_clipped_points: clip_pts as f64 / n.max(1) as f64,
+        mean_scan_points: scan_pts as f64 / trials.len().max(1) as f64,
+        mean_clipped_points: clip_pts as f64 / trials.len().max(1) as f64,
     })
 }

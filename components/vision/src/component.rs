@@ -100,6 +100,9 @@ pub struct VisionConfig {
     /// The localisation cloud is thinned to one centroid per cube of this edge (m); 0
     /// keeps every point.
     pub localise_voxel: f64,
+    /// A fit from the guess explaining less than this share of the rim model is retried
+    /// without the guess (the better one is kept); 0 never retries.
+    pub global_retry_below: f64,
     /// Localisation parameters. The default is the library's with one refined hypothesis,
     /// every third model point in the fine stages and two hypotheses into ICP: about half
     /// the time, the same accuracy on the reference cell's scans from the nominal pose.
@@ -134,6 +137,7 @@ impl Default for VisionConfig {
             viewpoint: None,
             threads: 0,
             localise_voxel: 0.0075,
+            global_retry_below: 0.6,
             localise: fast_localise_params(),
         }
     }
@@ -195,6 +199,9 @@ fn check_values(c: &VisionConfig) -> Result<(), ConfigError> {
     }
     if !(c.localise_voxel.is_finite() && (0.0..=0.05).contains(&c.localise_voxel)) {
         return Err(ConfigError::new("localise_voxel", "must lie in 0..=0.05 m"));
+    }
+    if !(0.0..=1.0).contains(&c.global_retry_below) {
+        return Err(ConfigError::new("global_retry_below", "must lie in 0..=1"));
     }
     if let Some(v) = c.viewpoint
         && let Some(i) = v.iter().position(|x| !x.is_finite())
@@ -313,6 +320,7 @@ impl VisionConfig {
         pipeline.viewpoint = self.viewpoint.map(Point3::from);
         pipeline.threads = self.threads;
         pipeline.localise_voxel = self.localise_voxel;
+        pipeline.global_retry_below = self.global_retry_below;
         Ok(pipeline)
     }
 }

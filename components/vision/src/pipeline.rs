@@ -71,6 +71,9 @@ pub struct VisionPipeline {
     pub viewpoint: Option<Point3<f64>>,
     /// Edge of the voxels the localisation cloud is thinned with (m); 0 keeps every point.
     pub localise_voxel: f64,
+    /// With a guess: a fit explaining less than this share of the frame model (or no fit)
+    /// is retried without the guess, and the better of the two kept; 0 never retries.
+    pub global_retry_below: f64,
     /// Relax the gripper's acceptance for coarse or noisy scans ([`adapt_acceptance`]).
     pub adapt_to_scan: bool,
     /// Worker threads (0 = all cores).
@@ -290,6 +293,7 @@ impl VisionPipeline {
             max_clipped_points: 200_000,
             viewpoint: None,
             localise_voxel: 0.0075,
+            global_retry_below: 0.6,
             adapt_to_scan: true,
             threads: 0,
         }
@@ -409,13 +413,33 @@ impl VisionPipeline {
             }
             Err(e) => return fail(out, Status::BadCloud, e.to_string()),
         };
-        let fit = match crate::container::localise(
-            &index,
-            &self.container,
-            &self.model,
-            self.guess.as_ref(),
-            &self.localise,
-        ) {
+        let run = |guess: Option<&Isometry3<f64>>| {
+            crate::container::localise(&index, &self.container, &self.model, guess, &self.localise)
+        };
+        let mut result = run(self.guess.as_ref());
+        if self.guess.is_some()
+            && result
+                .as_ref()
+                .map_or(true, |f| f.inlier_fraction < self.global_retry_below)
+        {
+            // A guess far off can hold ICP in a shifted minimum: try without it.
+            let global = run(None);
+            tracing::debug!(
+                with_guess = ?result.as_ref().map(|f| f.inlier_fraction).ok(),
+                without = ?global.as_ref().map(|f| f.inlier_fraction).ok(),
+                "localisation retried without the guess"
+            );
+            result = match (result, global) {
+                (Ok(a), Ok(b)) => Ok(if b.inlier_fraction > a.inlier_fraction {
+                    b
+                } else {
+                    a
+                }),
+                (Err(_), Ok(b)) => Ok(b),
+                (a, Err(_)) => a,
+            };
+        }
+        let fit = match result {
             Ok(f) => f,
             Err(e) => {
                 out.localise_s = t0.elapsed().as_secs_f64();
