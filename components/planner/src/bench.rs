@@ -5,7 +5,10 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use kiste_collision_model::{HierarchyParams, ToolGeometry, build_contents};
+use kiste_collision_model::{
+    CellGeometry, CollisionWorld, HeldParcel, HierarchyParams, Query, ToolGeometry, build_contents,
+};
+use kiste_interfaces::picking::PickSegment;
 use kiste_interfaces::picking::{GraspCandidate, GraspKind};
 use kiste_robot_model::Joints;
 use kiste_scene::{CellDescription, ObjectKind, Ray, Scene};
@@ -84,6 +87,13 @@ pub struct PlannerBenchReport {
     /// Visible faces with a complete pick from the scan pose (three grasps on the face
     /// alone): how much of the pile the arm with this gripper can take right now.
     pub pickable_faces: usize,
+    /// Solved queries whose plan, replayed against the true scene (ground-truth parcels, the
+    /// true grasped parcel held at the cup from the grasp on), touches something: what the
+    /// snapshot could not show (a neighbour overhanging the grasped parcel, a parcel larger
+    /// than its visible top).
+    pub true_scene_contacts: usize,
+    /// The first contact of each such plan: query, segment and what touched what.
+    pub true_scene_contact_list: Vec<String>,
     /// Unsolved queries: index and the failure of each tried candidate.
     pub failures: Vec<String>,
 }
@@ -199,8 +209,8 @@ pub fn grasp_on_face(face: &Isometry3<f64>, du: f64, dv: f64, yaw: f64, id: u32)
     }
 }
 
-/// Random visible-face grasps: `n` candidates on one face, offsets keeping the 60 mm cup
-/// 15 mm inside the face's edges, yaw about the normal turned towards the robot's wrist
+/// Visible-face grasps: `n` candidates on one face, the first at its centre, the others at
+/// random offsets keeping the 60 mm cup 15 mm inside the face's edges, yaw about the normal turned towards the robot's wrist
 /// (the cup is round, so the yaw is free: the one with the smallest wrist rotation is kept
 /// first) plus random variation.
 pub fn random_candidates(
@@ -213,15 +223,23 @@ pub fn random_candidates(
         .map(|i| {
             let mu = (half[0] - 0.045).max(0.0);
             let mv = (half[1] - 0.045).max(0.0);
-            let du = if mu > 0.0 {
-                rng.random_range(-mu..=mu)
+            // The first grasp on a face at its centre (farthest from the neighbours), the
+            // others anywhere the cup fits.
+            let (du, dv) = if i == 0 {
+                (0.0, 0.0)
             } else {
-                0.0
-            };
-            let dv = if mv > 0.0 {
-                rng.random_range(-mv..=mv)
-            } else {
-                0.0
+                (
+                    if mu > 0.0 {
+                        rng.random_range(-mu..=mu)
+                    } else {
+                        0.0
+                    },
+                    if mv > 0.0 {
+                        rng.random_range(-mv..=mv)
+                    } else {
+                        0.0
+                    },
+                )
             };
             // Align the grasp's x with the world's radial direction from the robot (how the
             // wrist naturally meets a surface in front of it), then vary.
@@ -296,10 +314,12 @@ pub fn run_bench_in(
         (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut plans = Vec::new();
     let nf = world.faces.len();
+    let truth = CellGeometry::from_scene(&world.scene).map_err(|e| e.to_string())?;
     for q in 0..queries {
         let primary = q % nf;
         let (_, face, half) = world.faces[primary];
         let mut cands = random_candidates(&face, half, 3, &mut rng);
+        let mut face_of = vec![primary; 3];
         let mut others: Vec<usize> = (0..nf).filter(|&k| k != primary).collect();
         for i in (1..others.len()).rev() {
             let j = rng.random_range(0..=i);
@@ -310,6 +330,7 @@ pub fn run_bench_in(
             let mut c = random_candidates(&f, h, 1, &mut rng)[0];
             c.id = cands.len() as u32;
             cands.push(c);
+            face_of.push(k);
         }
         let start: Joints = if q % 2 == 0 {
             scan
@@ -342,6 +363,13 @@ pub fn run_bench_in(
                 red.push(100.0 * (1.0 - plan.length / plan.raw_length.max(1e-12)));
                 wps.push(plan.waypoints.len() as f64);
                 tried.push(plan.tried as f64);
+                let parcel = world.faces[face_of[plan.rank]].0;
+                if let Some(contact) = true_scene_contact(&world, &truth, parcel, &plan) {
+                    report.true_scene_contacts += 1;
+                    report
+                        .true_scene_contact_list
+                        .push(format!("query {q}: {contact}"));
+                }
                 plans.push(plan);
             }
             Err(f) => report.failures.push(format!("query {q}: {:?}", f.reasons)),
@@ -362,4 +390,68 @@ pub fn run_bench_in(
     report.waypoints = Stats::of(&wps);
     report.candidates_tried = Stats::of(&tried);
     Ok((report, plans))
+}
+
+/// Replays `plan` against the true scene: the parcels as they lie (the grasped one `parcel`
+/// index excepted), the arm and gripper on every edge, the true grasped parcel held at the cup
+/// on the transfer (the cup may touch it on the final approach: that part is checked with the
+/// grasped parcel removed and the tool shortened by the tip clearance). The first contact, or
+/// `None`.
+pub fn true_scene_contact(
+    world: &BenchWorld,
+    cell: &CellGeometry,
+    parcel: usize,
+    plan: &PickPlan,
+) -> Option<String> {
+    let planner = &world.planner;
+    let robot = planner.robot();
+    let grasped = &world.scene.parcels()[parcel];
+    let mut all = CollisionWorld::new(cell.clone());
+    all.set_scene(&world.scene);
+    let mut others = CollisionWorld::new(cell.clone());
+    others.set_parcels(
+        world
+            .scene
+            .parcels()
+            .iter()
+            .filter(|p| p.id != grasped.id)
+            .map(|p| (p.id.0, p.pose, p.size)),
+    );
+    let grasp = kiste_scene::component::pose_from_msg(&plan.grasp.pose)?;
+    let mut held = HeldParcel::from_poses(&grasp, &grasped.pose, grasped.size);
+    held.inflate = -0.005;
+    let wps = &plan.waypoints;
+    let step = planner.params().rrt.check_step;
+    let approach_end = wps
+        .iter()
+        .rposition(|w| w.segment == PickSegment::Approach as u32)?;
+    let pre = (0..approach_end).rev().find(|&i| wps[i].stop == 1)?;
+    for i in 0..wps.len() - 1 {
+        let seg = wps[i + 1].segment;
+        let (w, q) = if seg == PickSegment::Transfer as u32 {
+            (&others, Query::holding(held))
+        } else if seg == PickSegment::Approach as u32 && i >= pre {
+            (
+                &others,
+                Query {
+                    tool_tip_clearance: planner.params().tip_clearance,
+                    ..Query::default()
+                },
+            )
+        } else if seg == PickSegment::Approach as u32 {
+            (&all, Query::default())
+        } else {
+            (&others, Query::default())
+        };
+        if let Ok(Some((t, c))) =
+            robot.first_collision_on_segment(w, &wps[i].position, &wps[i + 1].position, step, &q)
+        {
+            let name = PickSegment::from_u32(seg).map_or("?", |s| s.as_str());
+            return Some(format!(
+                "{name} edge {i} at {t:.2}: {}",
+                robot.describe(w, &c)
+            ));
+        }
+    }
+    None
 }

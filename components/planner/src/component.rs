@@ -64,10 +64,14 @@ pub struct PlannerConfig {
     pub default_parcel_size: [f64; 3],
     /// Largest footprint of a held-parcel estimate (m).
     pub max_parcel_footprint: [f64; 2],
+    /// Smallest footprint of a held-parcel estimate around the grasp point (m).
+    pub min_parcel_footprint: [f64; 2],
     /// Height of the held-parcel estimate (m).
     pub parcel_height: f64,
     /// Flat-top tolerance of the footprint estimate (m).
     pub surface_tolerance: f64,
+    /// The collision model's box margin (`HierarchyParams::margin`), m.
+    pub snapshot_margin: f64,
     /// Where every pick ends (rad); the sequencer's scan pose.
     pub scan_pose: Joints,
     /// RRT-Connect edge length (rad).
@@ -108,8 +112,10 @@ impl Default for PlannerConfig {
             padding: p.padding,
             default_parcel_size: p.default_parcel_size,
             max_parcel_footprint: p.max_parcel_footprint,
+            min_parcel_footprint: p.min_parcel_footprint,
             parcel_height: p.parcel_height,
             surface_tolerance: p.surface_tolerance,
+            snapshot_margin: p.snapshot_margin,
             scan_pose: p.scan_pose,
             extend_step: p.rrt.extend_step,
             check_step: p.rrt.check_step,
@@ -138,8 +144,10 @@ impl PlannerConfig {
             padding: self.padding,
             default_parcel_size: self.default_parcel_size,
             max_parcel_footprint: self.max_parcel_footprint,
+            min_parcel_footprint: self.min_parcel_footprint,
             parcel_height: self.parcel_height,
             surface_tolerance: self.surface_tolerance,
+            snapshot_margin: self.snapshot_margin,
             scan_pose: self.scan_pose,
             rrt: RrtParams {
                 extend_step: self.extend_step,
@@ -194,8 +202,18 @@ impl PlannerConfig {
         for (i, v) in self.max_parcel_footprint.iter().enumerate() {
             positive(&format!("max_parcel_footprint[{i}]"), *v)?;
         }
+        for (i, v) in self.min_parcel_footprint.iter().enumerate() {
+            non_negative(&format!("min_parcel_footprint[{i}]"), *v)?;
+            if *v > self.max_parcel_footprint[i] {
+                return Err(ConfigError::new(
+                    format!("min_parcel_footprint[{i}]"),
+                    format!("{v} exceeds max_parcel_footprint[{i}]"),
+                ));
+            }
+        }
         positive("parcel_height", self.parcel_height)?;
         positive("surface_tolerance", self.surface_tolerance)?;
+        non_negative("snapshot_margin", self.snapshot_margin)?;
         for (i, v) in self.scan_pose.iter().enumerate() {
             if !v.is_finite() {
                 return Err(ConfigError::new(

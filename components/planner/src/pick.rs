@@ -17,9 +17,7 @@
 
 use std::time::Instant;
 
-use kiste_collision_model::{
-    CollisionError, CollisionWorld, GraspZone, HeldParcel, Query, RobotCollider,
-};
+use kiste_collision_model::{CollisionError, CollisionWorld, HeldParcel, Query, RobotCollider};
 use kiste_interfaces::picking::{
     CollisionBox, GraspCandidate, GraspKind, PickSegment, PlanWaypoint,
 };
@@ -58,11 +56,16 @@ pub struct PickParams {
     pub default_parcel_size: [f64; 3],
     /// Largest footprint (x, y in the container frame) a held parcel is estimated with (m).
     pub max_parcel_footprint: [f64; 2],
+    /// Smallest footprint of the held parcel around the grasp point (m).
+    pub min_parcel_footprint: [f64; 2],
     /// Height of the held parcel estimate (capped by the grasp's height above the container
     /// floor), m.
     pub parcel_height: f64,
     /// Flat-top tolerance when growing the parcel footprint over snapshot boxes (m).
     pub surface_tolerance: f64,
+    /// How much the snapshot's boxes are grown sideways and upwards (the collision model's
+    /// `HierarchyParams::margin`), m.
+    pub snapshot_margin: f64,
     /// Where every pick ends (the scan pose), rad.
     pub scan_pose: Joints,
     /// RRT-Connect parameters of each free-space segment.
@@ -79,17 +82,19 @@ impl Default for PickParams {
     fn default() -> Self {
         PickParams {
             approach_distance: 0.15,
-            lift_height: 0.35,
+            lift_height: 0.5,
             above_drop: 0.3,
-            place_clearance: 0.02,
+            place_clearance: 0.03,
             cartesian_step: 0.03,
             max_joint_jump: 0.2,
             tip_clearance: 0.01,
             padding: 0.01,
             default_parcel_size: [0.3, 0.25, 0.2],
             max_parcel_footprint: [0.45, 0.45],
-            parcel_height: 0.25,
-            surface_tolerance: 0.02,
+            min_parcel_footprint: [0.3, 0.3],
+            parcel_height: 0.4,
+            surface_tolerance: 0.03,
+            snapshot_margin: 0.01,
             scan_pose: [0.0, -1.3, 1.6, 0.0, 1.3, 0.0],
             rrt: RrtParams {
                 max_iterations: 4000,
@@ -144,6 +149,17 @@ pub struct PickPlan {
     pub length: f64,
     /// The held parcel the transfer was checked with.
     pub held: HeldParcel,
+    /// Snapshot boxes taken for the grasped parcel's: the final approach and the lift were
+    /// checked in the world without them ([`PickPlanner::world_without`]).
+    pub grasped_boxes: Vec<usize>,
+    /// The check of the straight lift (parcel at its flat-top size).
+    pub lift_query: Query,
+    /// The check of the transfer after the lift and of the place (without the padding the
+    /// free-space part had on top).
+    pub transfer_query: Query,
+    /// `true` if the transfer was checked without the grasped boxes too (the lifted parcel
+    /// was not clear of them).
+    pub transfer_cleared: bool,
 }
 
 /// No pick for any candidate.
@@ -157,6 +173,21 @@ pub struct PickFailure {
     pub planning_s: f64,
 }
 
+/// The grasped parcel as the planner assumes it, from the snapshot boxes under the cup.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeldEstimate {
+    /// For the straight lift out of the pile: the flat top found under the cup, 5 mm
+    /// tolerance for the contacts of a settled pile.
+    pub lift: HeldParcel,
+    /// For the transfer and the place: at least `min_parcel_footprint` around the grasp
+    /// point.
+    pub carry: HeldParcel,
+    /// Indices of the snapshot boxes of the grasped parcel's flat top (its column): no
+    /// obstacle for the gripper on the final approach and for the parcel on the lift; every
+    /// other box is.
+    pub own: Vec<usize>,
+}
+
 /// A configuration check against one world with one query: the bridge between the collision
 /// model and the generic planner core.
 pub struct Checker<'a> {
@@ -164,13 +195,31 @@ pub struct Checker<'a> {
     pub robot: &'a RobotCollider,
     /// Static cell plus snapshot contents.
     pub world: &'a CollisionWorld,
-    /// What the check includes (held parcel, grasp zone, padding, shortened tool).
+    /// What the check includes (held parcel, padding, shortened tool).
     pub query: Query,
 }
 
 impl StateValidity for Checker<'_> {
     fn is_free(&self, q: &Joints) -> bool {
         self.robot.is_free(self.world, q, &self.query)
+    }
+}
+
+/// A check with `held` at the cup in `world`, primitives grown by `padding`.
+fn carrying_checker<'a>(
+    robot: &'a RobotCollider,
+    world: &'a CollisionWorld,
+    held: HeldParcel,
+    padding: f64,
+) -> Checker<'a> {
+    Checker {
+        robot,
+        world,
+        query: Query {
+            held: Some(held),
+            padding,
+            ..Query::default()
+        },
     }
 }
 
@@ -284,6 +333,21 @@ impl PickPlanner {
         self.boxes.extend_from_slice(boxes);
     }
 
+    /// The world without the snapshot boxes `skip` (indices into the current snapshot):
+    /// the grasped parcel's column removed.
+    pub fn world_without(&self, skip: &[usize]) -> CollisionWorld {
+        let mut w = self.world.clone();
+        let kept: Vec<CollisionBox> = self
+            .boxes
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !skip.contains(i))
+            .map(|(_, b)| *b)
+            .collect();
+        w.set_contents_boxes(&kept);
+        w
+    }
+
     /// Checks `q` with the empty gripper and no padding: the start check of a request.
     pub fn start_free(&self, q: &Joints) -> bool {
         self.robot.is_free(&self.world, q, &Query::default())
@@ -342,12 +406,13 @@ impl PickPlanner {
         Some(out)
     }
 
-    /// The held parcel and grasp zone estimated from the snapshot boxes under the grasp:
+    /// The held parcel and its column estimated from the snapshot boxes under the grasp:
     /// the boxes whose top lies within `surface_tolerance` of the grasped surface, grown from
     /// the one under the cup over touching neighbours, the footprint capped at
-    /// `max_parcel_footprint` around the grasp point. Without boxes under the cup the
+    /// `max_parcel_footprint` around the grasp point, the held parcel at least
+    /// `min_parcel_footprint` around it (the column only the flat top found). Without boxes under the cup the
     /// configured default size is used.
-    pub fn estimate_parcel(&self, grasp: &Isometry3<f64>) -> (HeldParcel, GraspZone) {
+    pub fn estimate_parcel(&self, grasp: &Isometry3<f64>) -> HeldEstimate {
         let p = &self.params;
         let container = *self.world.container_pose();
         let g = container.inverse() * Point3::from(grasp.translation.vector);
@@ -374,6 +439,7 @@ impl PickPlanner {
             p.max_parcel_footprint[0] / 2.0,
             p.max_parcel_footprint[1] / 2.0,
         );
+        let mut own = Vec::new();
         let (lo, hi) = match seed {
             None => {
                 let s = p.default_parcel_size;
@@ -386,6 +452,7 @@ impl PickPlanner {
                 let top = sb.max[2];
                 let mut member = vec![false; self.boxes.len()];
                 member[i] = true;
+                own.push(i);
                 let mut stack = vec![i];
                 let mut lo = [sb.min[0], sb.min[1]];
                 let mut hi = [sb.max[0], sb.max[1]];
@@ -406,6 +473,7 @@ impl PickPlanner {
                             && b.min[1] < g.y + hy;
                         if touch && inside {
                             member[j] = true;
+                            own.push(j);
                             stack.push(j);
                             lo = [lo[0].min(b.min[0]), lo[1].min(b.min[1])];
                             hi = [hi[0].max(b.max[0]), hi[1].max(b.max[1])];
@@ -418,37 +486,51 @@ impl PickPlanner {
         let lo = [lo[0].max(g.x - hx), lo[1].max(g.y - hy)];
         let hi = [hi[0].min(g.x + hx), hi[1].min(g.y + hy)];
         let height = p.parcel_height.min(g.z - floor_z).max(0.02);
-        let size = Vector3::new(hi[0] - lo[0], hi[1] - lo[1], height);
-        let centre_c = Point3::new(
-            (lo[0] + hi[0]) / 2.0,
-            (lo[1] + hi[1]) / 2.0,
-            g.z - height / 2.0,
-        );
-        let parcel_pose = container
-            * Isometry3::from_parts(
-                Translation3::from(centre_c.coords),
-                UnitQuaternion::identity(),
-            );
-        let mut held = HeldParcel::from_poses(grasp, &parcel_pose, size);
-        // Tolerate the millimetre contacts with neighbours of a parcel in a settled pile.
-        held.inflate = -0.005;
-        // The zone: the column under the footprint (shrunk by 5 mm so that touching
-        // neighbours stay obstacles), from the container floor to above the boxes' top.
-        let zone_top = g.z + 0.06;
-        let zone_c = Point3::new(centre_c.x, centre_c.y, (floor_z + zone_top) / 2.0);
-        let zone = GraspZone {
-            pose: container
+        let placed = |lo: [f64; 2], hi: [f64; 2], z: f64| {
+            container
                 * Isometry3::from_parts(
-                    Translation3::from(zone_c.coords),
+                    Translation3::new((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, z),
                     UnitQuaternion::identity(),
-                ),
-            half_extents: Vector3::new(
-                (size.x / 2.0 - 0.005).max(0.005),
-                (size.y / 2.0 - 0.005).max(0.005),
-                (zone_top - floor_z) / 2.0,
-            ),
+                )
         };
-        (held, zone)
+        // Lifted straight up out of a settled pile, the parcel is the flat top found, less
+        // the snapshot margin by which its own boxes and its neighbours' boxes are grown.
+        let shrink = 2.0 * p.snapshot_margin;
+        let mut lift = HeldParcel::from_poses(
+            grasp,
+            &placed(lo, hi, g.z - height / 2.0),
+            Vector3::new(
+                (hi[0] - lo[0] - 2.0 * shrink).max(0.02),
+                (hi[1] - lo[1] - 2.0 * shrink).max(0.02),
+                height,
+            ),
+        );
+        // Tolerate the millimetre contacts with neighbours of a parcel in a settled pile.
+        lift.inflate = -0.005;
+        // Carried, it is at least `min_parcel_footprint` around the grasp point (a coarse
+        // snapshot or a tilted top can hide part of the parcel; carrying a parcel larger
+        // than assumed into a wall is worse than a detour), at most the largest footprint.
+        let (mx, my) = (
+            p.min_parcel_footprint[0] / 2.0,
+            p.min_parcel_footprint[1] / 2.0,
+        );
+        let lo = [
+            lo[0].min(g.x - mx).max(g.x - hx),
+            lo[1].min(g.y - my).max(g.y - hy),
+        ];
+        let hi = [
+            hi[0].max(g.x + mx).min(g.x + hx),
+            hi[1].max(g.y + my).min(g.y + hy),
+        ];
+        let carry = HeldParcel {
+            inflate: 0.0,
+            ..HeldParcel::from_poses(
+                grasp,
+                &placed(lo, hi, g.z - height / 2.0),
+                Vector3::new(hi[0] - lo[0], hi[1] - lo[1], height),
+            )
+        };
+        HeldEstimate { lift, carry, own }
     }
 
     /// Plans a pick for the first feasible candidate of `candidates` (in the given order),
@@ -519,7 +601,8 @@ impl PickPlanner {
         let p = &self.params;
         let grasp =
             kiste_scene::component::pose_from_msg(&c.pose).ok_or(CandidateFailure::BadPose)?;
-        let (_, zone) = self.estimate_parcel(&grasp);
+        let own = self.estimate_parcel(&grasp).own;
+        let cleared = self.world_without(&own);
         let free = Checker {
             robot: &self.robot,
             world: &self.world,
@@ -530,10 +613,9 @@ impl PickPlanner {
         };
         let touching = Checker {
             robot: &self.robot,
-            world: &self.world,
+            world: &cleared,
             query: Query {
                 tool_tip_clearance: p.tip_clearance,
-                grasp_zone: Some(zone),
                 ..Query::default()
             },
         };
@@ -576,39 +658,12 @@ impl PickPlanner {
         }
         let (grasp, q_pre, approach_line) = approach.ok_or(CandidateFailure::NoApproach)?;
         // The held parcel hangs under the cup as the chosen grasp holds it.
-        let (held, _) = self.estimate_parcel(&grasp);
+        let est = self.estimate_parcel(&grasp);
+        let held = est.lift;
         let holding = Checker {
             robot: &self.robot,
-            world: &self.world,
-            query: Query {
-                held: Some(held),
-                grasp_zone: Some(zone),
-                ..Query::default()
-            },
-        };
-        // Once the parcel is lifted clear of its column the zone is dropped: the column
-        // reaches down to the container floor, and what lies under the grasped parcel is
-        // still there.
-        let placing = Checker {
-            query: Query {
-                grasp_zone: None,
-                ..holding.query
-            },
-            ..holding
-        };
-        let carrying = Checker {
-            query: Query {
-                padding: p.padding,
-                ..placing.query
-            },
-            ..holding
-        };
-        let carrying_in_zone = Checker {
-            query: Query {
-                padding: p.padding,
-                ..holding.query
-            },
-            ..holding
+            world: &cleared,
+            query: Query::holding(held),
         };
         let empty_after = Checker {
             robot: &self.robot,
@@ -649,6 +704,28 @@ impl PickPlanner {
             .ok_or(CandidateFailure::NoLift)?;
         let q_lifted = *lift_line.last().expect("at least one step");
 
+        // Once lifted clear of its column, the column's boxes are obstacles again (they reach
+        // down to the container floor; what lies under the grasped parcel is still there) and
+        // the parcel is carried at its conservative size. If the lifted parcel is not clear
+        // yet at that size (a taller neighbour), the flat-top size, then the column cleared,
+        // are kept.
+        let (carrying, placing, transfer_cleared) = [
+            (est.carry, &self.world, false),
+            (est.lift, &self.world, false),
+            (est.lift, &cleared, true),
+        ]
+        .into_iter()
+        .map(|(h, w, c)| {
+            (
+                carrying_checker(&self.robot, w, h, p.padding),
+                carrying_checker(&self.robot, w, h, 0.0),
+                c,
+            )
+        })
+        .find(|(c, _, _)| c.is_free(&q_lifted))
+        .ok_or(CandidateFailure::NoLift)?;
+        let carried = placing.query.held.expect("set above");
+
         // 4. Place pose over the drop-off: the grasp orientation turned about world z by the
         //    change of the robot's azimuth, so the wrist need not spin; other quarter turns if
         //    that one is not reachable.
@@ -658,6 +735,12 @@ impl PickPlanner {
             v.y.atan2(v.x)
         };
         let turn = az(&self.drop_top) - az(&grasp);
+        // The cup straight down over the table: the parcel (square to the cup) is put down
+        // level whatever the tilt of the face it was gripped on.
+        let level =
+            UnitQuaternion::rotation_between(&(grasp.rotation * Vector3::z()), &-Vector3::z())
+                .unwrap_or_else(UnitQuaternion::identity)
+                * grasp.rotation;
         let mut place = None;
         for extra in [
             0.0,
@@ -665,11 +748,10 @@ impl PickPlanner {
             -std::f64::consts::FRAC_PI_2,
             std::f64::consts::PI,
         ] {
-            let rot =
-                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn + extra) * grasp.rotation;
+            let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn + extra) * level;
             // Lowest point of the held parcel below the TCP with this orientation.
-            let parcel = Isometry3::from_parts(Translation3::identity(), rot) * held.grip;
-            let h = held.size / 2.0;
+            let parcel = Isometry3::from_parts(Translation3::identity(), rot) * carried.grip;
+            let h = carried.size / 2.0;
             let mut low: f64 = 0.0;
             for sx in [-1.0, 1.0] {
                 for sy in [-1.0, 1.0] {
@@ -704,13 +786,7 @@ impl PickPlanner {
         }
         let (q_above, down_line, place_pose) = place.ok_or(CandidateFailure::NoPlace)?;
         let q_place = *down_line.last().expect("at least one step");
-        // The lift may end with the parcel still within the padding of its column (a tall
-        // estimate): then the transfer starts with the zone.
-        let transfer_checker = if carrying.is_free(&q_lifted) {
-            &carrying
-        } else {
-            &carrying_in_zone
-        };
+        let transfer_checker = &carrying;
         let raw_t = self.rrt(
             transfer_checker,
             &q_lifted,
@@ -827,7 +903,11 @@ impl PickPlanner {
             planning_s: 0.0,
             raw_length: raw_length + straight_total,
             length: length + straight_total,
-            held,
+            held: carried,
+            grasped_boxes: own.clone(),
+            lift_query: holding.query,
+            transfer_query: placing.query,
+            transfer_cleared,
         })
     }
 }

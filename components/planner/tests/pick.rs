@@ -42,6 +42,13 @@ fn small_benchmark_solves_every_query_and_reports_its_fields() {
     }
     assert_eq!(report.total, 5);
     assert_eq!(report.solved, report.total, "{:?}", report.failures);
+    // Replayed against the true scene (true parcels, the true grasped parcel at the cup),
+    // no plan touches anything.
+    assert_eq!(
+        report.true_scene_contacts, 0,
+        "{:?}",
+        report.true_scene_contact_list
+    );
     assert_eq!(plans.len(), 5);
     assert!(report.snapshot_boxes > 0 && report.visible_parcels > 0);
     for p in &plans {
@@ -111,60 +118,48 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
         // Every edge is free for the robot with its gripper (the straight approach with the
         // cup on the surface excepted: checked with the grasp zone), the transfer also with
         // the held parcel.
-        let (held, zone) = planner.estimate_parcel(&g);
+        // The final approach and the lift were checked without the grasped parcel's own
+        // boxes; every other box (taller neighbours included) stays an obstacle.
+        let cleared = planner.world_without(&plan.grasped_boxes);
+        assert!(!plan.grasped_boxes.is_empty());
         let approach_q = Query::default();
         let touching = Query {
             tool_tip_clearance: planner.params().tip_clearance,
-            grasp_zone: Some(zone),
             ..Query::default()
         };
-        let holding = Query {
-            held: Some(held),
-            grasp_zone: Some(zone),
-            ..Query::default()
+        let holding = plan.lift_query;
+        let transfer_q = plan.transfer_query;
+        let (lh, th) = (holding.held.unwrap(), transfer_q.held.unwrap());
+        assert!(th.size.x >= lh.size.x - 1e-9 && th.size.y >= lh.size.y - 1e-9);
+        let transfer_world = if plan.transfer_cleared {
+            &cleared
+        } else {
+            planner.world()
         };
         let after = Query::default();
-        let carrying = Query {
-            grasp_zone: None,
-            ..holding
-        };
         // The lift: from the grasp to the first stop of the transfer.
         let lift_end = (approach_end + 2..wps.len())
             .find(|&i| wps[i].stop == 1)
             .unwrap();
-        // As the planner does: the transfer keeps the zone only if the lifted parcel is not
-        // yet clear of the boxes around its column.
-        let transfer_q = if robot.is_free(
-            planner.world(),
-            &wps[lift_end].position,
-            &Query {
-                padding: planner.params().padding,
-                ..carrying
-            },
-        ) {
-            &carrying
-        } else {
-            &holding
-        };
         let step = planner.params().rrt.check_step;
         let pre_index = (0..approach_end).rev().find(|&i| wps[i].stop == 1).unwrap();
         for i in 0..wps.len() - 1 {
             let (a, b) = (&wps[i].position, &wps[i + 1].position);
-            let q = match seg[i + 1] {
-                0 if i >= pre_index => &touching,
-                0 => &approach_q,
-                1 if i < lift_end => &holding,
-                1 => transfer_q,
-                _ => &after,
+            let (w, q) = match seg[i + 1] {
+                0 if i >= pre_index => (&cleared, &touching),
+                0 => (planner.world(), &approach_q),
+                1 if i < lift_end => (&cleared, &holding),
+                1 => (transfer_world, &transfer_q),
+                _ => (planner.world(), &after),
             };
             assert!(
-                robot.segment_free(planner.world(), a, b, step, q).unwrap(),
+                robot.segment_free(w, a, b, step, q).unwrap(),
                 "edge {i} ({:?}) collides: {:?}",
                 seg[i + 1],
                 robot
-                    .first_collision_on_segment(planner.world(), a, b, step, q)
+                    .first_collision_on_segment(w, a, b, step, q)
                     .unwrap()
-                    .map(|(t, c)| (t, robot.describe(planner.world(), &c)))
+                    .map(|(t, c)| (t, robot.describe(w, &c)))
             );
         }
         // Straight parts are straight in Cartesian space: the approach's TCP stays on the
