@@ -447,7 +447,10 @@ impl VisionPipeline {
             }
         };
         let mut fit = fit;
-        fit.pose = self.resolve_symmetry(&fit.pose, viewpoint);
+        // The front faces the sensor; unknown sensor: the robot at the world origin (the
+        // cell convention: the container's front faces the robot).
+        let front_reference = sensor.or(self.viewpoint).unwrap_or_else(Point3::origin);
+        fit.pose = self.resolve_symmetry(&fit.pose, front_reference);
         out.localise_s = t0.elapsed().as_secs_f64();
         out.vision_pose = Some(fit.pose);
         out.container_pose = Some(fit.pose * self.cell_in_vision);
@@ -492,12 +495,13 @@ impl VisionPipeline {
     /// A top-open container looks the same turned by 180° about the vertical through its
     /// centre: the scan cannot tell its front from its back. Of the two poses this picks
     /// the one nearest to the guess in yaw, or without a guess the one whose front faces
-    /// the viewpoint (the sensor sees the container from the robot's side, as in the
-    /// reference cell). Front-open containers are returned unchanged.
+    /// `front_reference` (the sensor, which sees the container from the robot's side as in
+    /// the reference cell, or the robot itself). Front-open containers are returned
+    /// unchanged.
     pub fn resolve_symmetry(
         &self,
         pose: &Isometry3<f64>,
-        viewpoint: Point3<f64>,
+        front_reference: Point3<f64>,
     ) -> Isometry3<f64> {
         if self.container.open_side != OpenSide::Top {
             return *pose;
@@ -518,7 +522,7 @@ impl VisionPipeline {
             None => {
                 // Into the container (front to back) should point away from the viewpoint.
                 let centre = pose * Point3::new(0.0, self.container.depth() / 2.0, 0.0);
-                let away = centre - viewpoint;
+                let away = centre - front_reference;
                 depth_axis(pose).dot(&Vector3::new(away.x, away.y, 0.0)) >= 0.0
             }
         };
