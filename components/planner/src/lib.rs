@@ -5,7 +5,14 @@
 //! ranked list of grasp candidates it tries each in order and plans approach (along the grasp
 //! normal), lift, transfer to the drop-off, and return, within a time budget per request.
 //!
-//! The core knows no geometry: anything implementing [`StateValidity`] can be planned in.
+//! - [`space`], [`rrt`], [`path`]: the generic core — the [`StateValidity`] question, seeded
+//!   RRT-Connect with a deadline and an iteration cap, shortcutting. It knows no geometry:
+//!   anything implementing [`StateValidity`] can be planned in (example below).
+//! - [`pick`]: [`PickPlanner`] plans whole picks against a `kiste-collision-model` world
+//!   (snapshot applied with [`PickPlanner::set_snapshot`]), candidates in rank order.
+//! - [`component`]: the `planner` component ([`PlannerComponent`], config [`PlannerConfig`])
+//!   and its port-free logic [`component::RequestHandler`].
+//! - [`mod@bench`]: the reference-cell benchmark behind `kiste bench planner`.
 //!
 //! ```
 //! use std::time::{Duration, Instant};
