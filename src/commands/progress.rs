@@ -52,6 +52,7 @@ pub struct CellObserver {
     failures: BTreeMap<&'static str, u64>,
     reports: Vec<PickReport>,
     job_done: Option<Instant>,
+    failed_at: Option<Instant>,
     help_requests: u64,
     started: Instant,
     last_line: Option<Instant>,
@@ -94,6 +95,7 @@ impl CellObserver {
             failures: BTreeMap::new(),
             reports: Vec::new(),
             job_done: None,
+            failed_at: None,
             help_requests: 0,
             started: Instant::now(),
             last_line: None,
@@ -114,6 +116,9 @@ impl CellObserver {
                 let e = *s.payload();
                 if let Some(state) = SequencerState::from_u32(e.state) {
                     self.state = state;
+                    if state == SequencerState::Failed {
+                        self.failed_at.get_or_insert_with(Instant::now);
+                    }
                 }
                 match SequencerEventKind::from_u32(e.kind) {
                     Some(SequencerEventKind::JobDone) => {
@@ -138,9 +143,10 @@ impl CellObserver {
         }
     }
 
-    /// How long ago the sequencer reported the job done (the container empty), if it did.
+    /// How long ago the sequencer finished — the job done (the container empty) or the cycle
+    /// stopped for good (`Failed`) — if it did.
     pub fn done_for(&self) -> Option<Duration> {
-        self.job_done.map(|t| t.elapsed())
+        self.job_done.or(self.failed_at).map(|t| t.elapsed())
     }
 
     /// Prints a progress line: on a terminal rewritten in place twice a second, otherwise a
