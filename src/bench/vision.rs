@@ -1,5 +1,6 @@
 //! `kiste bench vision [--seed S] [--quick] [--options FILE.ron] [--cell CELL.ron]
-//! [--sensor LASER.ron] [--trial N] [--synthetic]`: the vision benchmark, printed as JSON.
+//! [--sensor LASER.ron] [--trial N] [--localise-voxel M] [--synthetic]`: the vision
+//! benchmark, printed as JSON.
 //!
 //! By default the scenes come from the simulated cell (the vision issue's setting): the
 //! cell file's container is filled with `parcels` parcels by the scene's physics, scanned by
@@ -38,7 +39,8 @@ use serde::Serialize;
 use crate::args::Args;
 
 const USAGE: &str = "usage: kiste bench vision [--seed S] [--quick] [--options FILE.ron] \
-                     [--cell CELL.ron] [--sensor LASER.ron] [--trial N] [--synthetic]";
+                     [--cell CELL.ron] [--sensor LASER.ron] [--trial N] [--localise-voxel M] \
+                     [--synthetic]";
 
 /// Runs the benchmark; `--quick` is the smoke-test size, `--options` a RON file of
 /// `BenchOptions` (missing fields take their defaults), `--seed` overrides the master seed.
@@ -46,7 +48,14 @@ pub fn run(args: &[String]) -> i32 {
     let a = match Args::parse(
         "bench vision",
         args,
-        &["seed", "options", "cell", "sensor", "trial"],
+        &[
+            "seed",
+            "options",
+            "cell",
+            "sensor",
+            "trial",
+            "localise-voxel",
+        ],
         &["quick", "synthetic"],
     ) {
         Ok(a) => a,
@@ -102,7 +111,18 @@ pub fn run(args: &[String]) -> i32 {
                 return 2;
             }
         };
-        bench_cell(Path::new(cell), Path::new(sensor), &opts, trial)
+        let voxel = match a.number::<f64>("localise-voxel") {
+            Ok(v) if v.is_none_or(|v| v.is_finite() && (0.0..=0.05).contains(&v)) => v,
+            Ok(_) => {
+                eprintln!("kiste bench vision: --localise-voxel must lie in 0..=0.05 m");
+                return 2;
+            }
+            Err(e) => {
+                eprintln!("{e}");
+                return 2;
+            }
+        };
+        bench_cell(Path::new(cell), Path::new(sensor), &opts, trial, voxel)
             .and_then(|r| serde_json::to_string_pretty(&r).map_err(|e| e.to_string()))
     };
     match json {
@@ -198,6 +218,8 @@ pub struct CellBench {
     pub options: BenchOptions,
     /// The scanner.
     pub scanner: ScannerInfo,
+    /// The component's localisation voxel used (m).
+    pub localise_voxel: f64,
     /// The suction scenes.
     pub scenes: Vec<SceneInfo>,
     /// Suction speed table (first scene).
@@ -294,22 +316,26 @@ fn truth_parcels(scene: &Scene) -> Vec<Parcel> {
 /// Runs the benchmark on scenes of the cell `cell_path` (see module docs).
 ///
 /// `only_trial`: run just that localisation trial (its failure list then reports it either
-/// way), to look at one trial of a full run again.
+/// way), to look at one trial of a full run again. `localise_voxel` overrides the
+/// component's thinning of the localisation cloud (latency against accuracy).
 pub fn bench_cell(
     cell_path: &Path,
     sensor_path: &Path,
     opts: &BenchOptions,
     only_trial: Option<usize>,
+    localise_voxel: Option<f64>,
 ) -> Result<CellBench, String> {
     let base = CellDescription::load(cell_path).map_err(|e| e.to_string())?;
     let laser_config = bench_laser(sensor_path, opts.noise, opts.seed)?;
     let mut laser = LaserTiltScanner::new(laser_config.clone()).map_err(|e| e.to_string())?;
     let sensor_origin =
         Point3::from(laser_config.mount.xyz) + Vector3::from(laser_config.sensor_offset);
+    let defaults = VisionConfig::default();
     let vision = VisionConfig {
         cell: Some(cell_path.display().to_string()),
         threads: opts.threads,
-        ..VisionConfig::default()
+        localise_voxel: localise_voxel.unwrap_or(defaults.localise_voxel),
+        ..defaults
     };
     let pipeline = vision
         .build()
@@ -454,6 +480,7 @@ pub fn bench_cell(
         source: "cell",
         cell: cell_path.display().to_string(),
         options: opts.clone(),
+        localise_voxel: pipeline.localise_voxel,
         scanner: ScannerInfo {
             file: sensor_path.display().to_string(),
             rays: laser.ray_count(),
