@@ -1,6 +1,7 @@
 //! `kiste bench ...`: benchmark programs that print JSON.
 
 mod cell;
+mod collision;
 mod ipc;
 mod loop_bench;
 mod planner;
@@ -13,12 +14,13 @@ pub fn run(args: &[String]) -> i32 {
         Some("ipc") => ipc::run(&args[1..]),
         Some("ipc-receiver") => ipc::receiver(&args[1..]),
         Some("cell") => cell::run(&args[1..]),
+        Some("collision") => collision::run(&args[1..]),
         Some("loop") => loop_bench::run(&args[1..]),
         Some("vision") => vision::run(&args[1..]),
         Some("trajectory") => trajectory::run(&args[1..]),
         Some("planner") => planner::run(&args[1..]),
         _ => {
-            eprintln!("usage: kiste bench (ipc | loop | trajectory | vision | cell | planner) [OPTIONS]");
+            eprintln!("usage: kiste bench (ipc | loop | trajectory | vision | cell | planner | collision) [OPTIONS]");
             2
         }
     }

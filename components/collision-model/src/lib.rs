@@ -56,6 +56,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod bvh;
 pub mod cell;
 pub mod component;
