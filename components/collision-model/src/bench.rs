@@ -167,7 +167,8 @@ pub fn run(
     // tilted up to 30°.
     let c = scene.container();
     let mut near = Vec::with_capacity(checks);
-    let mut seed_q = [0.0, -1.5708, 1.5708, 0.0, 1.5708, 0.0];
+    use std::f64::consts::FRAC_PI_2;
+    let mut seed_q = [0.0, -FRAC_PI_2, FRAC_PI_2, 0.0, FRAC_PI_2, 0.0];
     let mut tries = 0;
     while near.len() < checks && tries < checks * 20 {
         tries += 1;
