@@ -401,6 +401,25 @@ impl Supervisor {
         self.shutdown()
     }
 
+    /// Kills one running component with SIGKILL, as a crash would (fault injection:
+    /// `kiste deploy --chaos`); its restart policy then applies. Returns the pid killed, or
+    /// `None` when the component is unknown or not running.
+    pub fn kill_member(&mut self, name: &str) -> Option<u32> {
+        let member = self.members.iter().find(|m| m.name() == name)?;
+        let child = member.child.as_ref()?;
+        signal(child, libc::SIGKILL);
+        self.logs.deployer_line(&format!(
+            "chaos: killed '{name}' (pid {}) with SIGKILL",
+            child.id()
+        ));
+        Some(child.id())
+    }
+
+    /// Names of the components, in start order.
+    pub fn member_names(&self) -> Vec<String> {
+        self.members.iter().map(|m| m.name().to_string()).collect()
+    }
+
     /// Whether every component has ended and none will be restarted.
     pub fn all_ended(&self) -> bool {
         self.members

@@ -12,6 +12,7 @@ use kiste_deployer::supervise::{
 use kiste_deployer::validate::validate as validate_file;
 
 use crate::args::{Args, parse_duration};
+use crate::commands::chaos::Chaos;
 use crate::commands::progress::CellObserver;
 use crate::registry::catalog;
 
@@ -95,9 +96,15 @@ pub(crate) fn launches(d: &ValidDeployment, name: &str) -> Result<Vec<Launch>, S
     Ok(out)
 }
 
-/// `kiste deploy FILE [--duration D] [--report FILE.json] [--name NAME] [--quiet]`.
+/// `kiste deploy FILE [--duration D] [--report FILE.json] [--name NAME] [--chaos SPEC]
+/// [--quiet]`.
 pub fn deploy(args: &[String]) -> i32 {
-    let a = match Args::parse("deploy", args, &["duration", "report", "name"], &["quiet"]) {
+    let a = match Args::parse(
+        "deploy",
+        args,
+        &["duration", "report", "name", "chaos"],
+        &["quiet"],
+    ) {
         Ok(a) => a,
         Err(e) => {
             eprintln!("{e}");
@@ -141,10 +148,23 @@ pub fn deploy(args: &[String]) -> i32 {
         }
     };
     let quiet = a.flag("quiet");
-    let has_sequencer = deployment.components.iter().any(|c| c.type_name == "sequencer");
+    let mut chaos = match a.value("chaos").map(|spec| Chaos::parse(spec, &deployment)) {
+        Some(Ok(c)) => Some(c),
+        Some(Err(e)) => {
+            eprintln!("kiste deploy: {e}");
+            return 2;
+        }
+        None => None,
+    };
+    let has_sequencer = deployment
+        .components
+        .iter()
+        .any(|c| c.type_name == "sequencer");
+    let follow = has_sequencer || chaos.is_some();
     let options = RunOptions {
-        // A cell is supervised here (to follow its sequencer); `run` then only stops it.
-        duration: if has_sequencer {
+        // A cell (to follow its sequencer) or a chaos run is supervised here; `run` then only
+        // stops it.
+        duration: if follow {
             Some(Duration::ZERO)
         } else {
             duration
@@ -166,8 +186,8 @@ pub fn deploy(args: &[String]) -> i32 {
             } else {
                 None
             };
-            if has_sequencer {
-                follow_cell(&mut sup, observer.as_mut(), duration, quiet);
+            if follow {
+                follow_cell(&mut sup, observer.as_mut(), chaos.as_mut(), duration, quiet);
             }
             let report = sup.run();
             let failed = report_has_failure(&report);
@@ -187,13 +207,17 @@ pub fn deploy(args: &[String]) -> i32 {
         }
     };
     print_summary(&report);
-    let json = match cell {
-        Some(cell) => {
-            let mut v = serde_json::to_value(&report).unwrap_or_default();
+    let json = if cell.is_some() || chaos.is_some() {
+        let mut v = serde_json::to_value(&report).unwrap_or_default();
+        if let Some(cell) = cell {
             v["cell"] = cell;
-            serde_json::to_string_pretty(&v).unwrap_or_else(|_| report.to_json())
         }
-        None => report.to_json(),
+        if let Some(chaos) = &chaos {
+            v["chaos"] = chaos.report();
+        }
+        serde_json::to_string_pretty(&v).unwrap_or_else(|_| report.to_json())
+    } else {
+        report.to_json()
     };
     if let Some(path) = a.value("report")
         && let Err(e) = std::fs::write(path, json)
@@ -208,16 +232,20 @@ pub fn deploy(args: &[String]) -> i32 {
 /// robot finishes its retreat, the last reports arrive) before it is stopped.
 const DONE_GRACE: Duration = Duration::from_secs(2);
 
-/// Supervises a cell until the duration ends, Ctrl-C arrives, or the job is done; shows the
-/// progress meanwhile.
+/// Supervises a cell (or a chaos run) until the duration ends, Ctrl-C arrives, or the job is
+/// done; shows the progress and injects the planned faults meanwhile.
 fn follow_cell(
     sup: &mut Supervisor,
     mut observer: Option<&mut CellObserver>,
+    mut chaos: Option<&mut Chaos>,
     duration: Option<Duration>,
     quiet: bool,
 ) {
     let started = Instant::now();
     while !stop_requested() && duration.is_none_or(|d| started.elapsed() < d) {
+        if let Some(c) = chaos.as_deref_mut() {
+            c.apply(started.elapsed(), sup);
+        }
         sup.supervise_once();
         if let Some(o) = observer.as_deref_mut() {
             o.poll();

@@ -1,6 +1,7 @@
 //! The `kiste` subcommands.
 
 pub mod cell;
+pub mod chaos;
 pub mod deploy;
 pub mod echo;
 pub mod inspect;
