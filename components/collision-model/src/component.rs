@@ -132,11 +132,16 @@ pub fn world_points(
     Ok(())
 }
 
-/// A scan waiting for its container pose.
-#[derive(Debug, Clone, Copy)]
+/// Scans kept while waiting for vision's container pose: vision is slower than a sensor
+/// that scans back to back, so its answer usually names a scan older than the newest.
+pub const MAX_PENDING: usize = 4;
+
+/// A scan waiting for its container pose, with its world points.
+#[derive(Debug, Clone)]
 struct Pending {
     header: PointCloudHeader,
     received_ns: u64,
+    points: Vec<[f64; 3]>,
 }
 
 /// The `collision-model` component (see the module documentation).
@@ -147,48 +152,58 @@ pub struct CollisionModelComponent {
     container_in: SliceInput<GraspListHeader, GraspCandidate>,
     snapshot: SliceOutput<CollisionSnapshotHeader, CollisionBox>,
     builder: ContentsBuilder,
-    points: Vec<[f64; 3]>,
     boxes: Vec<CollisionBox>,
-    pending: Option<Pending>,
-    /// Vision's newest answer: (cloud_sequence, localised pose if any).
+    /// Oldest first.
+    pending: Vec<Pending>,
+    /// Point buffers of published or dropped scans, reused.
+    spare: Vec<Vec<[f64; 3]>>,
+    /// Vision's newest answer: (cloud_sequence, localised pose if any), not yet used.
     vision: Option<(u64, Option<Isometry3<f64>>)>,
     last_localised: Option<Isometry3<f64>>,
     version: u64,
 }
 
 impl CollisionModelComponent {
-    /// The container pose to use for `pending` now, or `None` to keep waiting.
-    fn container_pose(
-        &self,
-        pending: &Pending,
-        now_ns: u64,
-        nominal: &Isometry3<f64>,
-    ) -> Option<Isometry3<f64>> {
+    /// Which pending scan to publish now and with which container pose; scans older than the
+    /// chosen one are superseded.
+    fn choose(&mut self, now_ns: u64, nominal: &Isometry3<f64>) -> Option<(usize, Isometry3<f64>)> {
+        if self.pending.is_empty() {
+            return None;
+        }
+        let newest = self.pending.len() - 1;
+        if self.config.container == ContainerSource::Nominal {
+            return Some((newest, *nominal));
+        }
         let fallback = self.last_localised.unwrap_or(*nominal);
-        if self.config.container == ContainerSource::Nominal || !self.container_in.is_connected() {
-            return Some(if self.config.container == ContainerSource::Nominal {
-                *nominal
-            } else {
-                fallback
-            });
+        if !self.container_in.is_connected() {
+            return Some((newest, fallback));
         }
-        match self.vision {
-            Some((seq, pose)) if seq == pending.header.sequence => Some(pose.unwrap_or(fallback)),
-            // Vision already answered a newer scan: this one will not be answered.
-            Some((seq, _)) if seq > pending.header.sequence => Some(fallback),
-            _ => {
-                let waited = now_ns.saturating_sub(pending.received_ns) as f64 * 1e-9;
-                (waited >= self.config.container_wait_s).then_some(fallback)
-            }
+        if let Some((seq, pose)) = self.vision
+            && let Some(i) = self.pending.iter().rposition(|p| p.header.sequence == seq)
+        {
+            self.vision = None;
+            return Some((i, pose.unwrap_or(fallback)));
         }
+        // Vision answered a newer scan (the pending ones will not be answered), or the
+        // newest that waited too long: the last localised pose.
+        if let Some((seq, _)) = self.vision
+            && let Some(i) = self.pending.iter().rposition(|p| p.header.sequence < seq)
+        {
+            return Some((i, fallback));
+        }
+        let wait_ns = (self.config.container_wait_s * 1e9) as u64;
+        self.pending
+            .iter()
+            .rposition(|p| now_ns.saturating_sub(p.received_ns) >= wait_ns)
+            .map(|i| (i, fallback))
     }
 
     fn publish(
         &mut self,
-        pending: Pending,
+        index: usize,
         pose: Isometry3<f64>,
         now_ns: u64,
-    ) -> Result<BuildStats, ComponentError> {
+    ) -> Result<(), ComponentError> {
         let Some(cell) = &self.cell else {
             return Err(ComponentError::new("collision-model: not configured"));
         };
@@ -196,8 +211,17 @@ impl CollisionModelComponent {
             pose,
             ..*cell.container()
         };
-        let stats = self.builder.build(
-            self.points.iter().copied(),
+        // Older scans are superseded by this one.
+        for old in self.pending.drain(..index) {
+            tracing::warn!(
+                sequence = old.header.sequence,
+                "scan superseded before its container pose arrived"
+            );
+            self.spare.push(old.points);
+        }
+        let scan = self.pending.remove(0);
+        let stats: BuildStats = self.builder.build(
+            scan.points.iter().copied(),
             &container,
             &self.config.hierarchy,
             &mut self.boxes,
@@ -206,15 +230,25 @@ impl CollisionModelComponent {
         let header = CollisionSnapshotHeader {
             stamp_ns: now_ns,
             version: self.version,
-            cloud_stamp_ns: pending.header.stamp_ns,
-            cloud_sequence: pending.header.sequence,
+            cloud_stamp_ns: scan.header.stamp_ns,
+            cloud_sequence: scan.header.sequence,
             container_pose: pose_to_msg(&pose),
             boxes: self.boxes.len() as u32,
             depth: stats.depth,
             points: stats.used,
         };
+        self.spare.push(scan.points);
         self.snapshot.write(header, &self.boxes)?;
-        Ok(stats)
+        tracing::info!(
+            version = self.version,
+            sequence = header.cloud_sequence,
+            boxes = stats.boxes,
+            depth = stats.depth,
+            used = stats.used,
+            non_finite = stats.non_finite,
+            "collision snapshot"
+        );
+        Ok(())
     }
 }
 
@@ -242,9 +276,9 @@ impl Component for CollisionModelComponent {
             config,
             cell: None,
             builder: ContentsBuilder::new(),
-            points: Vec::new(),
             boxes: Vec::new(),
-            pending: None,
+            pending: Vec::with_capacity(MAX_PENDING + 1),
+            spare: Vec::new(),
             vision: None,
             last_localised: None,
             version: 0,
@@ -293,36 +327,31 @@ impl Component for CollisionModelComponent {
         }
         if let Read::New(msg) = self.cloud.read() {
             let header = *msg.header;
-            if let Some(old) = self.pending.take() {
-                tracing::warn!(
-                    sequence = old.header.sequence,
-                    "a newer scan replaced one still waiting for its container pose"
-                );
-            }
-            match world_points(&header, msg.data, &mut self.points) {
+            let mut points = self.spare.pop().unwrap_or_default();
+            match world_points(&header, msg.data, &mut points) {
                 Ok(()) => {
-                    self.pending = Some(Pending {
+                    if self.pending.len() == MAX_PENDING {
+                        let old = self.pending.remove(0);
+                        tracing::warn!(
+                            sequence = old.header.sequence,
+                            "scan dropped: too many waiting for a container pose"
+                        );
+                        self.spare.push(old.points);
+                    }
+                    self.pending.push(Pending {
                         header,
                         received_ns: cx.now_ns,
-                    })
+                        points,
+                    });
                 }
-                Err(why) => tracing::warn!(sequence = header.sequence, %why, "cloud refused"),
+                Err(why) => {
+                    tracing::warn!(sequence = header.sequence, %why, "cloud refused");
+                    self.spare.push(points);
+                }
             }
         }
-        if let Some(pending) = self.pending
-            && let Some(pose) = self.container_pose(&pending, cx.now_ns, &nominal)
-        {
-            self.pending = None;
-            let stats = self.publish(pending, pose, cx.now_ns)?;
-            tracing::info!(
-                version = self.version,
-                sequence = pending.header.sequence,
-                boxes = stats.boxes,
-                depth = stats.depth,
-                used = stats.used,
-                non_finite = stats.non_finite,
-                "collision snapshot"
-            );
+        while let Some((index, pose)) = self.choose(cx.now_ns, &nominal) {
+            self.publish(index, pose, cx.now_ns)?;
         }
         Ok(())
     }

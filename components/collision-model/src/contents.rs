@@ -3,10 +3,12 @@
 //! The points inside the container are bounded by one box; a box holding at least
 //! `min_points` points is split into four equal quarters of its footprint (the sensor looks
 //! down into a top-open container, so the hierarchy is a quadtree over the floor), down to
-//! `max_depth`. Each leaf is the tight footprint of its points grown by `margin`, reaching
-//! from the container's inner floor (away from the sensor: what the sensor cannot see below a
-//! surface counts as occupied) up to its highest point plus `margin`. The leaves are what a
-//! snapshot carries; [`crate::CollisionWorld`] rebuilds a box hierarchy over them and a check
+//! `max_depth`. The quarters tile their parent, so no space between sample points falls
+//! through. Each leaf is its cell grown by `margin` sideways (choose it ≥ the point spacing
+//! plus noise), reaching from the container's inner floor (away from the sensor: what the
+//! sensor cannot see below a surface counts as occupied) up to its highest point plus
+//! `margin`; a quarter without any point was not seen and keeps its parent's height. The
+//! leaves are what a snapshot carries; [`crate::CollisionWorld`] rebuilds a box hierarchy over them and a check
 //! descends only into boxes its shape touches.
 
 use kiste_interfaces::picking::CollisionBox;
@@ -24,8 +26,9 @@ pub struct HierarchyParams {
     pub max_depth: u32,
     /// A box is split only if it holds at least this many points (≥ 1).
     pub min_points: u32,
-    /// Every leaf is grown by this much sideways and above its highest point, metres
-    /// (sensor noise plus a safety distance).
+    /// Every leaf is grown by this much sideways and above its highest point, metres: at
+    /// least the scan's point spacing plus its noise (a parcel edge between two sample points
+    /// must stay inside), plus any safety distance.
     pub margin: f64,
     /// Points closer than this to the inner wall faces belong to the wall (already modelled)
     /// and are ignored, metres.
@@ -113,11 +116,14 @@ pub struct ContentsBuilder {
     points: Vec<[f64; 3]>,
 }
 
-/// One node waiting to be processed: a range of the point buffer and its depth.
+/// One node waiting to be processed: a range of the point buffer, its depth, its cell
+/// (x min, x max, y min, y max) and the highest point its parent saw.
 struct Pending {
     lo: usize,
     hi: usize,
     depth: u32,
+    cell: [f64; 4],
+    top: f64,
 }
 
 impl ContentsBuilder {
@@ -199,55 +205,75 @@ impl ContentsBuilder {
         out: &mut Vec<CollisionBox>,
     ) -> u32 {
         let mut deepest = 0;
+        let (rmin, rmax) = bounds(&self.points);
+        // The root: the points' footprint (within the interior); below it quarters of the
+        // parent's cell, so the leaves tile the root without gaps between sample points.
+        let root = [
+            rmin[0].max(interior[0]),
+            rmax[0].min(interior[1]),
+            rmin[1].max(interior[2]),
+            rmax[1].min(interior[3]),
+        ];
         let mut stack = vec![Pending {
             lo: 0,
             hi: self.points.len(),
             depth: 0,
+            cell: root,
+            top: rmax[2],
         }];
+        let m = params.margin;
+        let leaf = |cell: [f64; 4], bottom: f64, top: f64, out: &mut Vec<CollisionBox>| {
+            out.push(CollisionBox {
+                min: [
+                    (cell[0] - m).max(interior[0]),
+                    (cell[2] - m).max(interior[2]),
+                    // Down to the floor, or to a noisy floor point just below it.
+                    floor.min(bottom),
+                ],
+                max: [
+                    (cell[1] + m).min(interior[1]),
+                    (cell[3] + m).min(interior[3]),
+                    (top + m).max(floor),
+                ],
+            });
+        };
         while let Some(node) = stack.pop() {
+            deepest = deepest.max(node.depth);
+            if node.hi == node.lo {
+                // A quarter without any point: unseen, so as high as its parent saw.
+                leaf(node.cell, floor, node.top, out);
+                continue;
+            }
             let pts = &mut self.points[node.lo..node.hi];
             let (bmin, bmax) = bounds(pts);
             let n = pts.len();
-            let degenerate = bmax[0] - bmin[0] <= 0.0 && bmax[1] - bmin[1] <= 0.0;
-            if node.depth >= max_depth || n < params.min_points as usize || degenerate {
-                deepest = deepest.max(node.depth);
-                let m = params.margin;
-                out.push(CollisionBox {
-                    min: [
-                        (bmin[0] - m).max(interior[0]),
-                        (bmin[1] - m).max(interior[2]),
-                        // Down to the floor, or to a noisy floor point just below it.
-                        floor.min(bmin[2]),
-                    ],
-                    max: [
-                        (bmax[0] + m).min(interior[1]),
-                        (bmax[1] + m).min(interior[3]),
-                        (bmax[2] + m).max(floor),
-                    ],
-                });
+            let c = node.cell;
+            let tiny = c[1] - c[0] < 1e-3 && c[3] - c[2] < 1e-3;
+            if node.depth >= max_depth || n < params.min_points as usize || tiny {
+                leaf(c, bmin[2], bmax[2], out);
                 continue;
             }
-            // Quarter the footprint at its centre: x first, then y in each half.
-            let cx = 0.5 * (bmin[0] + bmax[0]);
-            let cy = 0.5 * (bmin[1] + bmax[1]);
+            // Quarter the cell at its centre: x first, then y in each half.
+            let cx = 0.5 * (c[0] + c[1]);
+            let cy = 0.5 * (c[2] + c[3]);
             let mid = partition(pts, |p| p[0] < cx);
             let (left, right) = pts.split_at_mut(mid);
             let q1 = partition(left, |p| p[1] < cy);
             let q2 = partition(right, |p| p[1] < cy);
-            let bounds_of = [
-                (node.lo, node.lo + q1),
-                (node.lo + q1, node.lo + mid),
-                (node.lo + mid, node.lo + mid + q2),
-                (node.lo + mid + q2, node.hi),
+            let children = [
+                (node.lo, node.lo + q1, [c[0], cx, c[2], cy]),
+                (node.lo + q1, node.lo + mid, [c[0], cx, cy, c[3]]),
+                (node.lo + mid, node.lo + mid + q2, [cx, c[1], c[2], cy]),
+                (node.lo + mid + q2, node.hi, [cx, c[1], cy, c[3]]),
             ];
-            for (lo, hi) in bounds_of {
-                if hi > lo {
-                    stack.push(Pending {
-                        lo,
-                        hi,
-                        depth: node.depth + 1,
-                    });
-                }
+            for (lo, hi, cell) in children {
+                stack.push(Pending {
+                    lo,
+                    hi,
+                    depth: node.depth + 1,
+                    cell,
+                    top: bmax[2],
+                });
             }
         }
         deepest

@@ -70,18 +70,33 @@ fn leaves_cover_every_point_reach_the_floor_and_respect_the_depth() {
         }
         assert_eq!(used as u64, stats.used);
     }
-    // Finer hierarchies hug the pile: less volume above the parcels.
+    // Finer hierarchies hug the pile: less occupied volume (the union of the leaves,
+    // integrated over a 1 cm grid of the interior) above the parcels.
     let volume = |d: u32| -> f64 {
         let p = HierarchyParams {
             max_depth: d,
             max_boxes: 1 << 20,
             ..HierarchyParams::default()
         };
-        build_contents(&points, &container, &p)
-            .0
-            .iter()
-            .map(|b| (0..3).map(|i| b.max[i] - b.min[i]).product::<f64>())
-            .sum()
+        let boxes = build_contents(&points, &container, &p).0;
+        let (lo, hi) = (container.inner_min(), container.inner_max());
+        let step = 0.01;
+        let mut v = 0.0;
+        let mut x = lo.x + step / 2.0;
+        while x < hi.x {
+            let mut y = lo.y + step / 2.0;
+            while y < hi.y {
+                let top = boxes
+                    .iter()
+                    .filter(|b| x >= b.min[0] && x <= b.max[0] && y >= b.min[1] && y <= b.max[1])
+                    .map(|b| b.max[2] - floor)
+                    .fold(0.0, f64::max);
+                v += top * step * step;
+                y += step;
+            }
+            x += step;
+        }
+        v
     };
     let (v0, v1, v5) = (volume(0), volume(1), volume(5));
     assert!(v5 <= v1 && v1 <= v0, "volumes {v0} {v1} {v5}");
@@ -189,4 +204,44 @@ fn invalid_params_name_the_field() {
             .contains("h.max_depth")
     );
     assert!(HierarchyParams::default().validate("h").is_ok());
+}
+
+#[test]
+fn sparse_samples_leave_no_gaps_and_unseen_quarters_keep_the_parents_height() {
+    let scene = common::reference_scene();
+    let container = *scene.container();
+    let floor = container.inner_min().z;
+    // A flat surface 0.5 m above the floor sampled every 5 cm over x, y in [-0.4, 0.4],
+    // with a hole (a shadow) over x, y in [0.1, 0.4].
+    let mut points = Vec::new();
+    for i in 0..=16 {
+        for j in 0..=16 {
+            let (x, y) = (-0.4 + 0.05 * i as f64, -0.4 + 0.05 * j as f64);
+            if x > 0.1 && y > 0.1 {
+                continue;
+            }
+            points.push(container.pose * Point3::new(x, y, floor + 0.5));
+        }
+    }
+    let params = HierarchyParams {
+        max_depth: 6,
+        min_points: 2,
+        margin: 0.005,
+        ..HierarchyParams::default()
+    };
+    let (boxes, stats) = build_contents(&points, &container, &params);
+    assert!(stats.depth >= 3);
+    // Every point of the surface's footprint, between samples and in the hole, lies under a
+    // box at least as high as the surface.
+    for i in 0..=80 {
+        for j in 0..=80 {
+            let (x, y) = (-0.4 + 0.01 * i as f64, -0.4 + 0.01 * j as f64);
+            let top = boxes
+                .iter()
+                .filter(|b| x >= b.min[0] && x <= b.max[0] && y >= b.min[1] && y <= b.max[1])
+                .map(|b| b.max[2])
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert!(top >= floor + 0.5, "({x:.2}, {y:.2}) only covered to {top}");
+        }
+    }
 }
