@@ -8,8 +8,16 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use kiste_deployer::rundir::RunInfo;
-use kiste_interfaces::{PointCloudHeader, PointXYZ, Tick};
-use kiste_realtime::describe::{Direction, PayloadType};
+use kiste_interfaces::picking::{
+    CollisionBox, CollisionSnapshotHeader, GraspCandidate, GraspListHeader, HelpRequest,
+    PickPlanHeader, PickReport, PlanRequest, PlanWaypoint, SequencerEvent,
+};
+use kiste_interfaces::{
+    CloudCheck, GripperContact, ImageHeader, JointSetpoint, MotionCommand, ParcelPose, PathDone,
+    PathHeader, PathRejection, PointCloudHeader, PointXYZ, RobotEvent, RobotState, ScanTrigger,
+    SceneStateHeader, SensorFault, Tick, VacuumCommand, Waypoint,
+};
+use kiste_realtime::describe::{Direction, PayloadType, TypeInfo};
 use kiste_realtime::ports::{FrameHeader, Ipc, Payload, SliceFrame};
 
 use crate::args::Args;
@@ -71,22 +79,7 @@ pub fn echo(args: &[String]) -> i32 {
         }
     };
     let service = format!("{component}/{port}");
-    let result = match &p.payload {
-        PayloadType::Fixed(t) if t.name == "kiste::Tick" => {
-            echo_fixed::<Tick>(&node, &service, count)
-        }
-        PayloadType::Slice { header, element }
-            if header.name == "kiste::PointCloudHeader" && element.name == "kiste::PointXYZ" =>
-        {
-            echo_slice::<PointCloudHeader, PointXYZ>(&node, &service, count, |pts| {
-                cloud_summary(pts)
-            })
-        }
-        other => Err(format!(
-            "kiste echo cannot decode {} yet (known: kiste::Tick, kiste::PointCloudHeader + [kiste::PointXYZ])",
-            other.summary()
-        )),
-    };
+    let result = decode(&node, &service, &p.payload, count);
     match result {
         Ok(()) => 0,
         Err(e) => {
@@ -94,6 +87,70 @@ pub fn echo(args: &[String]) -> i32 {
             1
         }
     }
+}
+
+/// Runs the decoder for `payload`: one line per listed type, so a new port type is echoed
+/// by adding it here.
+fn decode(
+    node: &Node<Ipc>,
+    service: &str,
+    payload: &PayloadType,
+    count: Option<u64>,
+) -> Result<(), String> {
+    macro_rules! fixed {
+        ($($t:ty),* $(,)?) => {
+            if let PayloadType::Fixed(t) = payload {
+                $(if t.name == TypeInfo::of::<$t>().name {
+                    return echo_fixed::<$t>(node, service, count);
+                })*
+            }
+        };
+    }
+    macro_rules! slice {
+        ($($h:ty, $e:ty => $summary:expr),* $(,)?) => {
+            if let PayloadType::Slice { header, element } = payload {
+                $(if header.name == TypeInfo::of::<$h>().name
+                    && element.name == TypeInfo::of::<$e>().name
+                {
+                    return echo_slice::<$h, $e>(node, service, count, $summary);
+                })*
+            }
+        };
+    }
+    fixed!(
+        Tick,
+        ScanTrigger,
+        GripperContact,
+        SensorFault,
+        CloudCheck,
+        JointSetpoint,
+        RobotState,
+        MotionCommand,
+        VacuumCommand,
+        RobotEvent,
+        PathRejection,
+        PathDone,
+        PlanRequest,
+        SequencerEvent,
+        PickReport,
+        HelpRequest,
+        GraspCandidate,
+    );
+    slice!(
+        PointCloudHeader, PointXYZ => cloud_summary,
+        SceneStateHeader, ParcelPose => |p: &[ParcelPose]| format!("parcels={}", p.len()),
+        ImageHeader, u8 => |b: &[u8]| format!("bytes={}", b.len()),
+        PathHeader, Waypoint => |w: &[Waypoint]| format!("last={:?}", w.last().map(|w| w.position)),
+        GraspListHeader, GraspCandidate => |g: &[GraspCandidate]| {
+            format!("best={:?}", g.first().map(|g| (g.pose.x, g.pose.y, g.pose.z, g.mse_m2)))
+        },
+        CollisionSnapshotHeader, CollisionBox => |b: &[CollisionBox]| format!("boxes={}", b.len()),
+        PickPlanHeader, PlanWaypoint => |w: &[PlanWaypoint]| format!("waypoints={}", w.len()),
+    );
+    Err(format!(
+        "kiste echo cannot decode {} (not a kiste-interfaces type)",
+        payload.summary()
+    ))
 }
 
 fn echo_fixed<T: Payload>(
