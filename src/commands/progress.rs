@@ -191,7 +191,8 @@ impl CellObserver {
 
     /// The cell's part of the report: per pick and totals.
     pub fn report(&self, report: &Report) -> Value {
-        let successful: Vec<&PickReport> = self.reports.iter().filter(|p| p.succeeded == 1).collect();
+        let successful: Vec<&PickReport> =
+            self.reports.iter().filter(|p| p.succeeded == 1).collect();
         let stats = |f: &dyn Fn(&PickReport) -> f64| -> Value {
             let mut v: Vec<f64> = successful.iter().map(|p| f(p)).collect();
             v.sort_by(f64::total_cmp);
@@ -266,12 +267,20 @@ impl CellObserver {
         if self.terminal {
             println!();
         }
-        let mean = |k: &str| cell[k]["mean"].as_f64().map_or("-".into(), |v| format!("{v:.2} s"));
+        let mean = |k: &str| {
+            cell[k]["mean"]
+                .as_f64()
+                .map_or("-".into(), |v| format!("{v:.2} s"))
+        };
         println!(
             "cell: {} parcels unloaded{}, {} failed attempts {}, time per pick {}, scan to first \
              set-point {}, planning {}",
             self.succeeded,
-            if self.job_done.is_some() { " (container empty)" } else { "" },
+            if self.job_done.is_some() {
+                " (container empty)"
+            } else {
+                ""
+            },
             cell["failed_attempts"],
             cell["failures"],
             mean("time_per_pick_s"),
@@ -280,7 +289,10 @@ impl CellObserver {
         );
         println!(
             "cell: collisions {}, limit violations {}, deadline misses {}, lost messages {}",
-            cell["collisions"], cell["limit_violations"], cell["deadline_misses"], cell["lost_messages"]
+            cell["collisions"],
+            cell["limit_violations"],
+            cell["deadline_misses"],
+            cell["lost_messages"]
         );
     }
 }
