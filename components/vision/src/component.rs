@@ -136,7 +136,7 @@ impl Default for VisionConfig {
             normal_neighbours: 12,
             viewpoint: None,
             threads: 0,
-            localise_voxel: 0.0075,
+            localise_voxel: 0.012,
             global_retry_below: 0.6,
             localise: fast_localise_params(),
         }

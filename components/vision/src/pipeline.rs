@@ -292,7 +292,7 @@ impl VisionPipeline {
             max_candidates: 50,
             max_clipped_points: 200_000,
             viewpoint: None,
-            localise_voxel: 0.0075,
+            localise_voxel: 0.012,
             global_retry_below: 0.6,
             adapt_to_scan: true,
             threads: 0,
