@@ -72,6 +72,12 @@ fn pipeline_passes_data_end_to_end_and_cleans_up() {
     let rt = &r["components"]["source"]["rt"];
     assert!(rt["cycles"].as_u64().unwrap() > 100, "{rt}");
     assert!(rt["wake_latency_us"]["p50"].as_f64().is_some());
+    // the supervisor sampled every component's resident memory
+    for c in ["source", "relay", "sink"] {
+        let m = &r["components"][c]["memory"];
+        assert!(m["max_kb"].as_u64().unwrap_or(0) > 100, "{c}: {m}");
+        assert!(!m["samples"].as_array().unwrap().is_empty(), "{c}: {m}");
+    }
     // nothing left behind
     assert_eq!(
         r["shm_left"].as_array().unwrap().len(),

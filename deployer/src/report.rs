@@ -62,6 +62,41 @@ pub struct ComponentReport {
     pub ports: BTreeMap<String, PortReport>,
     /// The component's last error message, if any.
     pub message: Option<String>,
+    /// Resident memory over the run (sampled by the supervisor), if it was sampled.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub memory: Option<MemoryReport>,
+}
+
+/// A component's resident memory over a run: the samples, and the growth after warm-up (the
+/// first third of the run), which a soak expects to be flat.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct MemoryReport {
+    /// `(seconds since start, resident kB)`.
+    pub samples: Vec<(f64, u64)>,
+    /// Largest resident size, kB.
+    pub max_kb: u64,
+    /// Last sample minus the first sample after warm-up, kB (negative: it shrank).
+    pub growth_after_warmup_kb: i64,
+}
+
+impl MemoryReport {
+    /// The report of `samples`, or `None` without any.
+    ///
+    /// ```
+    /// use kiste_deployer::report::MemoryReport;
+    /// let m = MemoryReport::from_samples(&[(0.0, 900), (10.0, 1000), (20.0, 1000), (30.0, 1010)]).unwrap();
+    /// assert_eq!((m.max_kb, m.growth_after_warmup_kb), (1010, 10));
+    /// ```
+    pub fn from_samples(samples: &[(f64, u64)]) -> Option<MemoryReport> {
+        let last = samples.last()?;
+        let warm = last.0 / 3.0;
+        let after = samples.iter().find(|s| s.0 >= warm).unwrap_or(last);
+        Some(MemoryReport {
+            samples: samples.to_vec(),
+            max_kb: samples.iter().map(|s| s.1).max().unwrap_or(0),
+            growth_after_warmup_kb: last.1 as i64 - after.1 as i64,
+        })
+    }
 }
 
 impl ComponentReport {
@@ -122,6 +157,7 @@ impl ComponentReport {
             rt,
             ports,
             message,
+            memory: None,
         }
     }
 }

@@ -23,7 +23,7 @@ use kiste_realtime::status::{Command as Ctl, ComponentStatus};
 use crate::control::ControlClient;
 use crate::logs::LogSink;
 use crate::model::{Backoff, RestartPolicy};
-use crate::report::{ComponentReport, Report};
+use crate::report::{ComponentReport, MemoryReport, Report};
 use crate::request::{RequestServer, SwapRequest};
 use crate::rundir::{RunComponent, RunInfo, remove_domain, run_dir};
 use crate::validate::Catalog;
@@ -96,6 +96,23 @@ struct Supervised {
     /// State when the deployment was asked to stop (the report's `state`).
     state_at_stop: Option<State>,
     failed: bool,
+    /// Resident memory over time: `(seconds since the deployment came up, kB)`, one sample
+    /// every [`MEMORY_SAMPLE_PERIOD`] of whichever incarnation was running.
+    memory: Vec<(f64, u64)>,
+}
+
+/// How often the supervisor samples each component's resident memory for the report.
+pub const MEMORY_SAMPLE_PERIOD: Duration = Duration::from_secs(10);
+
+/// Samples kept per component (older ones are thinned to every other one, so an hour-long
+/// soak keeps its whole curve at a coarser step).
+const MEMORY_SAMPLES: usize = 512;
+
+/// Resident set size of process `pid` in kB, from `/proc/PID/status` (`VmRSS`).
+pub fn resident_kb(pid: u32) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = text.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 impl Supervised {
@@ -140,6 +157,7 @@ pub struct Supervisor {
     info: RunInfo,
     requests: Option<RequestServer>,
     swapper: Option<Swapper>,
+    next_memory_sample: Instant,
 }
 
 /// What the supervisor needs to replace a component by another type at run time.
@@ -243,6 +261,7 @@ impl Supervisor {
             info: info.clone(),
             requests: None,
             swapper: None,
+            next_memory_sample: Instant::now(),
         };
         if let Err(e) = info.save(&dir) {
             return Err(fail(format!("cannot write {}: {e}", dir.display())));
@@ -268,6 +287,7 @@ impl Supervisor {
                 last_status: None,
                 state_at_stop: None,
                 failed: false,
+                memory: Vec::new(),
             });
         }
         match RequestServer::open(&node) {
@@ -401,6 +421,21 @@ impl Supervisor {
         self.shutdown()
     }
 
+    /// Records every running component's resident memory.
+    fn sample_memory(&mut self) {
+        let t = self.started.elapsed().as_secs_f64();
+        for m in &mut self.members {
+            let Some(rss) = m.child.as_ref().and_then(|c| resident_kb(c.id())) else {
+                continue;
+            };
+            if m.memory.len() >= MEMORY_SAMPLES {
+                let thinned: Vec<(f64, u64)> = m.memory.iter().step_by(2).copied().collect();
+                m.memory = thinned;
+            }
+            m.memory.push((t, rss));
+        }
+    }
+
     /// Kills one running component with SIGKILL, as a crash would (fault injection:
     /// `kiste deploy --chaos`); its restart policy then applies. Returns the pid killed, or
     /// `None` when the component is unknown or not running.
@@ -442,6 +477,10 @@ impl Supervisor {
 
     /// One supervision step: serve requests, read statuses, reap exits, run due restarts.
     pub fn supervise_once(&mut self) {
+        if Instant::now() >= self.next_memory_sample {
+            self.next_memory_sample += MEMORY_SAMPLE_PERIOD;
+            self.sample_memory();
+        }
         while let Some(request) = self.requests.as_ref().and_then(|r| r.next()) {
             let result = self.swap(&request);
             match &result {
@@ -809,16 +848,15 @@ impl Supervisor {
                     .map(|s| s.as_str().to_string())
                     .unwrap_or_else(|| "never started".into())
             };
-            components.insert(
-                m.name().to_string(),
-                ComponentReport::new(
-                    &m.launch.spec.component_type,
-                    state,
-                    m.restarts,
-                    m.exit_code,
-                    m.last_status.as_ref(),
-                ),
+            let mut entry = ComponentReport::new(
+                &m.launch.spec.component_type,
+                state,
+                m.restarts,
+                m.exit_code,
+                m.last_status.as_ref(),
             );
+            entry.memory = MemoryReport::from_samples(&m.memory);
+            components.insert(m.name().to_string(), entry);
         }
         Report {
             deployment: self.name.clone(),

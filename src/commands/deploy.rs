@@ -294,8 +294,19 @@ fn print_summary(report: &kiste_deployer::report::Report) {
                 }
             })
             .collect();
+        let memory = c
+            .memory
+            .as_ref()
+            .map(|m| {
+                format!(
+                    " rss max {:.1} MB ({:+} kB after warm-up)",
+                    m.max_kb as f64 / 1024.0,
+                    m.growth_after_warmup_kb
+                )
+            })
+            .unwrap_or_default();
         println!(
-            "  {name:<16} {:<14} {:<8} restarts {}{rt}  [{}]",
+            "  {name:<16} {:<14} {:<8} restarts {}{rt}{memory}  [{}]",
             c.type_name,
             c.state,
             c.restarts,
