@@ -68,6 +68,8 @@ pub struct PlannerConfig {
     pub min_parcel_footprint: [f64; 2],
     /// Height of the held-parcel estimate (m).
     pub parcel_height: f64,
+    /// Depth of the held parcel below the grasped face checked on the straight lift (m).
+    pub lift_depth: f64,
     /// Flat-top tolerance of the footprint estimate (m).
     pub surface_tolerance: f64,
     /// The collision model's box margin (`HierarchyParams::margin`), m.
@@ -114,6 +116,7 @@ impl Default for PlannerConfig {
             max_parcel_footprint: p.max_parcel_footprint,
             min_parcel_footprint: p.min_parcel_footprint,
             parcel_height: p.parcel_height,
+            lift_depth: p.lift_depth,
             surface_tolerance: p.surface_tolerance,
             snapshot_margin: p.snapshot_margin,
             scan_pose: p.scan_pose,
@@ -146,6 +149,7 @@ impl PlannerConfig {
             max_parcel_footprint: self.max_parcel_footprint,
             min_parcel_footprint: self.min_parcel_footprint,
             parcel_height: self.parcel_height,
+            lift_depth: self.lift_depth,
             surface_tolerance: self.surface_tolerance,
             snapshot_margin: self.snapshot_margin,
             scan_pose: self.scan_pose,
@@ -212,6 +216,7 @@ impl PlannerConfig {
             }
         }
         positive("parcel_height", self.parcel_height)?;
+        positive("lift_depth", self.lift_depth)?;
         positive("surface_tolerance", self.surface_tolerance)?;
         non_negative("snapshot_margin", self.snapshot_margin)?;
         for (i, v) in self.scan_pose.iter().enumerate() {

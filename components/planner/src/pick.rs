@@ -61,6 +61,12 @@ pub struct PickParams {
     /// Height of the held parcel estimate (capped by the grasp's height above the container
     /// floor), m.
     pub parcel_height: f64,
+    /// Depth below the grasped face of the held parcel checked on the straight lift (capped
+    /// by its height), m. Beside the parcel and below its top, a top-down scan cannot tell
+    /// the parcel's own side faces from a lower neighbour: both are snapshot columns with
+    /// lower tops reaching into its footprint. What lies on or leans into the parcel's top
+    /// part is checked.
+    pub lift_depth: f64,
     /// Flat-top tolerance when growing the parcel footprint over snapshot boxes (m).
     pub surface_tolerance: f64,
     /// How much the snapshot's boxes are grown sideways and upwards (the collision model's
@@ -93,6 +99,7 @@ impl Default for PickParams {
             max_parcel_footprint: [0.45, 0.45],
             min_parcel_footprint: [0.3, 0.3],
             parcel_height: 0.4,
+            lift_depth: 0.4,
             surface_tolerance: 0.03,
             snapshot_margin: 0.01,
             scan_pose: [0.0, -1.3, 1.6, 0.0, 1.3, 0.0],
@@ -186,6 +193,11 @@ pub struct HeldEstimate {
     /// obstacle for the gripper on the final approach and for the parcel on the lift; every
     /// other box is.
     pub own: Vec<usize>,
+    /// Indices of the snapshot boxes within the largest footprint around the grasp point
+    /// whose tops lie below the grasped face's plane (by more than `surface_tolerance`):
+    /// lower neighbours and the parcel's own sides. Lifted straight up, the parcel moves
+    /// away from them, so the lift is checked without them too.
+    pub below: Vec<usize>,
 }
 
 /// A configuration check against one world with one query: the bridge between the collision
@@ -406,6 +418,92 @@ impl PickPlanner {
         Some(out)
     }
 
+    /// Why the straight motion [`Self::straight`] from `from` (at `a`) to `b` is refused, for
+    /// the planner's debug log: the step, and the IK failure, the joint jump or the contact
+    /// (robot part and obstacle). `None` if it is free.
+    fn explain_straight(
+        &self,
+        from: &Joints,
+        a: &Isometry3<f64>,
+        b: &Isometry3<f64>,
+        checker: &Checker<'_>,
+        skip: &[usize],
+    ) -> Option<String> {
+        let dist = (b.translation.vector - a.translation.vector).norm();
+        let angle = a.rotation.angle_to(&b.rotation);
+        let n = ((dist / self.params.cartesian_step).max(angle / 0.1).ceil() as usize).max(1);
+        let mut prev = *from;
+        if let Ok(Some(c)) = self
+            .robot
+            .first_collision(checker.world, from, &checker.query)
+        {
+            return Some(format!("at the start: {}", self.describe(&c, skip)));
+        }
+        for k in 1..=n {
+            let t = k as f64 / n as f64;
+            let pose = Isometry3::from_parts(
+                Translation3::from(a.translation.vector.lerp(&b.translation.vector, t)),
+                a.rotation.slerp(&b.rotation, t),
+            );
+            let Some(q) = self.model.ik_nearest(&self.base_pose(&pose), &prev) else {
+                return Some(format!("step {k}/{n}: no IK"));
+            };
+            if max_abs_diff(&q, &prev) > self.params.max_joint_jump {
+                return Some(format!(
+                    "step {k}/{n}: joint jump {:.3} rad",
+                    max_abs_diff(&q, &prev)
+                ));
+            }
+            if let Ok(Some((_, c))) = self.robot.first_collision_on_segment(
+                checker.world,
+                &prev,
+                &q,
+                self.params.rrt.check_step,
+                &checker.query,
+            ) {
+                return Some(format!(
+                    "step {k}/{n} (z {:.3}): {}",
+                    pose.translation.z,
+                    self.describe(&c, skip)
+                ));
+            }
+            prev = q;
+        }
+        None
+    }
+
+    /// A contact described for the debug log: part, obstacle, and for a snapshot box its
+    /// index in the current snapshot (`skip`: the boxes the checked world was built
+    /// without) and its extent in the container frame.
+    fn describe(&self, c: &kiste_collision_model::Contact, skip: &[usize]) -> String {
+        let part = self.robot.part_name(c.part);
+        if let kiste_collision_model::ObstacleKind::Contents(i) = c.obstacle {
+            let original = (0..self.boxes.len())
+                .filter(|k| !skip.contains(k))
+                .nth(i as usize);
+            if let Some(k) = original {
+                let b = &self.boxes[k];
+                return format!(
+                    "{part} hits box {k} [{:.3} {:.3} {:.3}]..[{:.3} {:.3} {:.3}]",
+                    b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]
+                );
+            }
+        }
+        format!(
+            "{part} hits {}",
+            self.world.cell().obstacle_name(c.obstacle)
+        )
+    }
+
+    /// The first contact at `q` with `checker`, described (debug log).
+    fn explain_at(&self, q: &Joints, checker: &Checker<'_>, skip: &[usize]) -> String {
+        match self.robot.first_collision(checker.world, q, &checker.query) {
+            Ok(Some(c)) => self.describe(&c, skip),
+            Ok(None) => "free".into(),
+            Err(e) => e.to_string(),
+        }
+    }
+
     /// The held parcel and its column estimated from the snapshot boxes under the grasp:
     /// the boxes whose top lies within `surface_tolerance` of the grasped surface, grown from
     /// the one under the cup over touching neighbours, the footprint capped at
@@ -440,6 +538,7 @@ impl PickPlanner {
             p.max_parcel_footprint[1] / 2.0,
         );
         let mut own = Vec::new();
+        let mut below = Vec::new();
         let (lo, hi) = match seed {
             None => {
                 let s = p.default_parcel_size;
@@ -449,7 +548,23 @@ impl PickPlanner {
                 )
             }
             Some((i, sb)) => {
-                let top = sb.max[2];
+                // The grasped face's plane (its normal is the grasp's −z): a box belongs to
+                // the face if its top lies within the tolerance of the plane's highest point
+                // over the box (the box top is its highest point plus the margin), so a tilted
+                // face is followed to its low edge. Relative to the seed box's top.
+                let up = container.rotation.inverse() * (grasp.rotation * -Vector3::z());
+                let slope = if up.z > 0.5 {
+                    [-up.x / up.z, -up.y / up.z]
+                } else {
+                    [0.0, 0.0]
+                };
+                let plane_top = |b: &CollisionBox| {
+                    let dx = if slope[0] >= 0.0 { b.max[0] } else { b.min[0] };
+                    let dy = if slope[1] >= 0.0 { b.max[1] } else { b.min[1] };
+                    slope[0] * dx + slope[1] * dy
+                };
+                let offset = sb.max[2] - plane_top(sb);
+                let top_off = |b: &CollisionBox| b.max[2] - (offset + plane_top(b));
                 let mut member = vec![false; self.boxes.len()];
                 member[i] = true;
                 own.push(i);
@@ -459,7 +574,7 @@ impl PickPlanner {
                 while let Some(k) = stack.pop() {
                     let a = self.boxes[k];
                     for (j, b) in self.boxes.iter().enumerate() {
-                        if member[j] || (b.max[2] - top).abs() > tol {
+                        if member[j] || top_off(b).abs() > tol {
                             continue;
                         }
                         let touch = b.min[0] <= a.max[0] + 2e-3
@@ -480,6 +595,15 @@ impl PickPlanner {
                         }
                     }
                 }
+                for (j, b) in self.boxes.iter().enumerate() {
+                    let inside = b.max[0] > g.x - hx
+                        && b.min[0] < g.x + hx
+                        && b.max[1] > g.y - hy
+                        && b.min[1] < g.y + hy;
+                    if !member[j] && inside && top_off(b) < -tol {
+                        below.push(j);
+                    }
+                }
                 (lo, hi)
             }
         };
@@ -496,13 +620,14 @@ impl PickPlanner {
         // Lifted straight up out of a settled pile, the parcel is the flat top found, less
         // the snapshot margin by which its own boxes and its neighbours' boxes are grown.
         let shrink = 2.0 * p.snapshot_margin;
+        let lift_h = p.lift_depth.min(height);
         let mut lift = HeldParcel::from_poses(
             grasp,
-            &placed(lo, hi, g.z - height / 2.0),
+            &placed(lo, hi, g.z - lift_h / 2.0),
             Vector3::new(
                 (hi[0] - lo[0] - 2.0 * shrink).max(0.02),
                 (hi[1] - lo[1] - 2.0 * shrink).max(0.02),
-                height,
+                lift_h,
             ),
         );
         // Tolerate the millimetre contacts with neighbours of a parcel in a settled pile.
@@ -530,7 +655,12 @@ impl PickPlanner {
                 Vector3::new(hi[0] - lo[0], hi[1] - lo[1], height),
             )
         };
-        HeldEstimate { lift, carry, own }
+        HeldEstimate {
+            lift,
+            carry,
+            own,
+            below,
+        }
     }
 
     /// Plans a pick for the first feasible candidate of `candidates` (in the given order),
@@ -643,26 +773,49 @@ impl PickPlanner {
             ]
         };
         let mut approach = None;
+        let debug = tracing::enabled!(tracing::Level::DEBUG);
+        let mut why: Vec<String> = Vec::new();
         'turns: for &turn in turns {
             let g = grasp * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn);
             let pre = g * Translation3::new(0.0, 0.0, -p.approach_distance);
             for q_pre in self.ik_sorted(&pre, &seed).into_iter().take(p.ik_attempts) {
                 if !free.is_free(&q_pre) {
+                    if debug {
+                        why.push(format!(
+                            "turn {turn:.2} pre-grasp: {}",
+                            self.explain_at(&q_pre, &free, &[])
+                        ));
+                    }
                     continue;
                 }
                 if let Some(line) = self.straight(&q_pre, &pre, &g, &touching) {
                     approach = Some((g, q_pre, line));
                     break 'turns;
                 }
+                if debug {
+                    why.push(format!(
+                        "turn {turn:.2} approach: {}",
+                        self.explain_straight(&q_pre, &pre, &g, &touching, &own)
+                            .unwrap_or_default()
+                    ));
+                }
             }
         }
-        let (grasp, q_pre, approach_line) = approach.ok_or(CandidateFailure::NoApproach)?;
+        let Some((grasp, q_pre, approach_line)) = approach else {
+            if debug {
+                tracing::debug!(candidate = c.id, "no approach: {}", why.join("; "));
+            }
+            return Err(CandidateFailure::NoApproach);
+        };
         // The held parcel hangs under the cup as the chosen grasp holds it.
         let est = self.estimate_parcel(&grasp);
         let held = est.lift;
+        let mut lift_skip = est.own.clone();
+        lift_skip.extend_from_slice(&est.below);
+        let lift_world = self.world_without(&lift_skip);
         let holding = Checker {
             robot: &self.robot,
-            world: &cleared,
+            world: &lift_world,
             query: Query::holding(held),
         };
         let empty_after = Checker {
@@ -675,6 +828,7 @@ impl PickPlanner {
         };
 
         let q_grasp = *approach_line.last().expect("at least one step");
+        let c_id = c.id;
 
         // 2. Start → pre-grasp. A start within the padding of an obstacle (the robot stopped
         //    close to something) is planned from without the padding: refusing it would leave
@@ -699,9 +853,20 @@ impl PickPlanner {
 
         // 3. Lift with the parcel.
         let lifted = Translation3::new(0.0, 0.0, p.lift_height) * grasp;
-        let lift_line = self
-            .straight(&q_grasp, &grasp, &lifted, &holding)
-            .ok_or(CandidateFailure::NoLift)?;
+        let Some(lift_line) = self.straight(&q_grasp, &grasp, &lifted, &holding) else {
+            if debug {
+                tracing::debug!(
+                    candidate = c.id,
+                    held = ?held.size,
+                    g = ?(self.world.container_pose().inverse() * Point3::from(grasp.translation.vector)).coords.as_slice(),
+                    own = ?own.iter().map(|&k| { let b = &self.boxes[k]; [b.min[0], b.min[1], b.max[0], b.max[1], b.max[2]] }).collect::<Vec<_>>(),
+                    "no lift: {}",
+                    self.explain_straight(&q_grasp, &grasp, &lifted, &holding, &lift_skip)
+                        .unwrap_or_default()
+                );
+            }
+            return Err(CandidateFailure::NoLift);
+        };
         let q_lifted = *lift_line.last().expect("at least one step");
 
         // Once lifted clear of its column, the column's boxes are obstacles again (they reach
@@ -723,7 +888,17 @@ impl PickPlanner {
             )
         })
         .find(|(c, _, _)| c.is_free(&q_lifted))
-        .ok_or(CandidateFailure::NoLift)?;
+        .ok_or_else(|| {
+            if debug {
+                let c = carrying_checker(&self.robot, &cleared, est.lift, p.padding);
+                tracing::debug!(
+                    candidate = c_id,
+                    "lifted not free: {}",
+                    self.explain_at(&q_lifted, &c, &own)
+                );
+            }
+            CandidateFailure::NoLift
+        })?;
         let carried = placing.query.held.expect("set above");
 
         // 4. Place pose over the drop-off: the grasp orientation turned about world z by the

@@ -3,11 +3,16 @@
 //!
 //! At the pre-grasp pose the whole gripper is checked; at the grasp the gripper is shortened
 //! by `tool_tip_clearance` at its tip, because the cup touches the grasped surface (whose
-//! snapshot box reaches a margin above it). The arm's links are always checked in full.
+//! snapshot box reaches a margin above it), and with `grasp_zone` the boxes touching a small
+//! zone around the cup are not obstacles for the gripper. The arm's links are always checked
+//! in full.
 
-use kiste_collision_model::{CellGeometry, CollisionWorld, Query, RobotCollider, ToolGeometry};
+use kiste_collision_model::{
+    CellGeometry, CollisionWorld, GraspZone, Query, RobotCollider, ToolGeometry,
+};
 use kiste_interfaces::picking::{CollisionBox, CollisionSnapshotHeader};
 use kiste_robot_model::Joints;
+use nalgebra::Vector3;
 
 use crate::config::CollisionConfig;
 use crate::rank::CollisionFilter;
@@ -31,6 +36,8 @@ pub struct SnapshotCollision {
     grasp: Query,
     pre_grasp: Query,
     snapshot: Option<SnapshotOf>,
+    /// Half extents of the zone around the cup at the grasp (`None`: no zone).
+    zone: Option<Vector3<f64>>,
 }
 
 impl SnapshotCollision {
@@ -50,7 +57,20 @@ impl SnapshotCollision {
             tool_tip_clearance: config.tool_tip_clearance,
             ..pre_grasp
         };
+        let zone = (config.grasp_zone > 0.0).then(|| {
+            let tool = robot.tool();
+            let tip = tool.tip();
+            let r = tool
+                .parts()
+                .iter()
+                .filter(|p| p.to >= tip - 1e-9)
+                .map(|p| p.radius)
+                .fold(0.0, f64::max)
+                + 0.005;
+            Vector3::new(r, r, config.grasp_zone)
+        });
         Ok(SnapshotCollision {
+            zone,
             robot,
             world: CollisionWorld::new(cell),
             grasp,
@@ -101,12 +121,14 @@ impl SnapshotCollision {
 
 impl CollisionFilter for SnapshotCollision {
     fn collision(&self, q: &Joints, at_grasp: bool) -> Option<String> {
-        let query = if at_grasp {
-            &self.grasp
-        } else {
-            &self.pre_grasp
-        };
-        match self.robot.first_collision(&self.world, q, query) {
+        let mut query = if at_grasp { self.grasp } else { self.pre_grasp };
+        if at_grasp && let Some(half_extents) = self.zone {
+            query.grasp_zone = Some(GraspZone {
+                pose: self.robot.tcp(q),
+                half_extents,
+            });
+        }
+        match self.robot.first_collision(&self.world, q, &query) {
             Ok(None) => None,
             Ok(Some(c)) => Some(self.robot.describe(&self.world, &c)),
             Err(e) => Some(format!("not checkable: {e}")),

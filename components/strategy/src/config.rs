@@ -224,6 +224,12 @@ pub struct CollisionConfig {
     pub tool_tip_clearance: f64,
     /// Every robot and gripper primitive is grown by this for the checks, m.
     pub padding: f64,
+    /// At the grasp, contents boxes touching a zone around the cup (the cup's radius plus
+    /// 5 mm sideways, this far above and below the TCP) are no obstacle for the gripper: the
+    /// grasped surface's own snapshot boxes reach above it on a tilted face and by the scan
+    /// noise plus the box margin; m, 0 = no zone. The planner checks the approach with every
+    /// box that is not the grasped parcel's own.
+    pub grasp_zone: f64,
     /// The gripper body checked (kiste-collision-model's `ToolConfig`); its `tcp` must be
     /// `tool`.
     pub gripper: ToolConfig,
@@ -238,6 +244,7 @@ impl Default for CollisionConfig {
             enabled: true,
             tool_tip_clearance: 0.03,
             padding: 0.0,
+            grasp_zone: 0.0,
             gripper: ToolConfig::default(),
             snapshot_wait: 2.0,
         }
@@ -367,6 +374,10 @@ impl StrategyConfig {
                 "collision.tool_tip_clearance",
                 "must be >= 0",
             ));
+        }
+        finite("collision.grasp_zone", k.grasp_zone)?;
+        if k.grasp_zone < 0.0 {
+            return Err(ConfigError::new("collision.grasp_zone", "must be >= 0"));
         }
         finite("collision.padding", k.padding)?;
         if k.padding < 0.0 {
