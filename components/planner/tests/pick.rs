@@ -234,3 +234,57 @@ fn picks_are_deterministic_with_a_seed_and_the_budget_is_kept() {
         .unwrap_err();
     assert_eq!(f.tried, 0, "{:?}", f.reasons);
 }
+
+/// A parcel whose top is tilted by about 11° (boxes of 5 cm whose tops rise 1 cm each) and
+/// a lower neighbour beside it: every box of the tilted top is the grasped parcel's own
+/// (a flat tolerance of 3 cm around the box under the cup would stop after two boxes), the
+/// neighbour's box is below the face's plane (no obstacle on the straight lift).
+#[test]
+fn a_tilted_top_is_followed_to_its_low_edge_and_lower_neighbours_are_below_it() {
+    use kiste_interfaces::picking::CollisionBox;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+    let cell = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/cells/reference-cell.ron"
+    ));
+    let desc = kiste_scene::CellDescription::load(&cell).unwrap();
+    let mut planner = kiste_planner::PickPlanner::for_cell(
+        &desc,
+        ToolGeometry::suction_cup_60(),
+        PickParams::default(),
+    )
+    .unwrap();
+    let slope = 0.2;
+    let mut boxes: Vec<CollisionBox> = (0..6)
+        .map(|i| {
+            let x0 = -0.15 + 0.05 * i as f64;
+            CollisionBox {
+                min: [x0, -0.1, 0.02],
+                max: [x0 + 0.05, 0.1, 0.6 + slope * (x0 + 0.05) + 0.01],
+            }
+        })
+        .collect();
+    // The neighbour: 10 cm lower, beside the low edge.
+    boxes.push(CollisionBox {
+        min: [-0.2, -0.1, 0.02],
+        max: [-0.15, 0.1, 0.5],
+    });
+    planner.set_snapshot_boxes(&boxes);
+    let container = *planner.world().container_pose();
+    // The grasp at the face's centre, the cup along the face's inward normal.
+    let normal = Vector3::new(-slope, 0.0, 1.0).normalize();
+    let rot = UnitQuaternion::rotation_between(&Vector3::z(), &-normal).unwrap();
+    let grasp = container * Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.6), rot);
+    let est = planner.estimate_parcel(&grasp);
+    let mut own = est.own.clone();
+    own.sort_unstable();
+    assert_eq!(own, vec![0, 1, 2, 3, 4, 5], "the whole tilted top");
+    assert_eq!(est.below, vec![6], "the lower neighbour");
+    // The same top taken as level (the grasp straight down) stops at the tolerance.
+    let level = container
+        * Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.6),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+    assert!(planner.estimate_parcel(&level).own.len() < 6);
+}
