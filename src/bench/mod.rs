@@ -20,7 +20,9 @@ pub fn run(args: &[String]) -> i32 {
         Some("trajectory") => trajectory::run(&args[1..]),
         Some("planner") => planner::run(&args[1..]),
         _ => {
-            eprintln!("usage: kiste bench (ipc | loop | trajectory | vision | cell | planner | collision) [OPTIONS]");
+            eprintln!(
+                "usage: kiste bench (ipc | loop | trajectory | vision | cell | planner | collision) [OPTIONS]"
+            );
             2
         }
     }
