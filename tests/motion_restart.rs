@@ -101,9 +101,12 @@ fn killed_generator_brakes_the_robot_and_motion_resumes_without_a_jump() {
         .rev()
         .find(|s| s.stamp_ns <= sp.stamp_ns + 24_000_000 && s.velocity.iter().all(|v| *v == 0.0))
         .expect("robot state at rest before the restart");
+    // The robot's last braking cycle reports velocity 0 while its servo still settles by a
+    // few µrad; the generator starts from whichever of those states it read. A jump would
+    // be of the order of the motion before the kill (mrad per cycle).
     for i in 0..6 {
         assert!(
-            (sp.position[i] - at_rest.position[i]).abs() < 1e-9,
+            (sp.position[i] - at_rest.position[i]).abs() < 1e-5,
             "restart jumped on axis {i}: {sp:?} vs {at_rest:?}"
         );
         assert_eq!(sp.velocity[i], 0.0);
