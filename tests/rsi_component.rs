@@ -91,6 +91,7 @@ fn follows_brakes_refuses_and_allocates_nothing_per_datagram() {
     config.brake_deceleration = [1.5; 6];
     RsiDriverComponent::check_config(&config).unwrap();
     let mut ports = Ports::describe();
+    let brake_jerk = config.brake_jerk[0];
     let mut driver = RsiDriverComponent::new(&mut ports, config).unwrap();
     let mut cx = Context {
         deployment: "test".into(),
@@ -191,29 +192,27 @@ fn follows_brakes_refuses_and_allocates_nothing_per_datagram() {
     assert_eq!(*modes.last().unwrap(), ShaperMode::Stopped, "{modes:?}");
     assert_eq!(status.setpoint_losses, 1);
     assert_eq!(status.rejected_setpoints, 0);
-    // The ramp: from the last tracked velocity down by 1.5 rad/s² per cycle (the robot's
-    // cycles, counted by IPOC, not wall time), to rest. The corrections carry 4 decimals of a
-    // degree, so the velocity read back from them is known to ±4e-4 rad/s, the ramp's length
-    // to about ±1e-4 rad.
+    // The ramp: a jerk-limited stop from the last tracked velocity v (the robot's cycles,
+    // counted by IPOC, not wall time) — the deceleration builds up to D = 1.5 rad/s² at the
+    // jerk J = brake_jerk, holds, and is released to reach rest: v²/2D + v·D/2J further on.
+    // The corrections carry 4 decimals of a degree (the velocity read back from them is known
+    // to ±4e-4 rad/s), and the ramp, stepped per robot cycle, releases its deceleration on a
+    // discrete curve: up to one cycle's travel off the continuous profile.
     let dt = CYCLE_NS as f64 * 1e-9;
     let b = modes
         .iter()
         .position(|m| *m == ShaperMode::Braking)
         .unwrap();
-    let mut v = (corrections[b - 1] - corrections[b - 2]) / dt;
+    let v = (corrections[b - 1] - corrections[b - 2]) / dt;
     assert!(v > 0.05, "the stream stopped while moving ({v} rad/s)");
-    let mut expected = corrections[b - 1];
-    loop {
-        v = (v - 1.5 * dt).max(0.0);
-        if v == 0.0 {
-            break;
-        }
-        expected += v * dt;
-    }
+    let (d, j) = (1.5, brake_jerk);
+    assert!(v > d * d / j, "the ramp reaches its full deceleration");
+    let expected = corrections[b - 1] + v * v / (2.0 * d) + v * d / (2.0 * j);
+    let tolerance = v * dt + 5e-4;
     let held = *corrections.last().unwrap();
     assert!(
-        (held - expected).abs() < 5e-4,
-        "held at {held}, ramp ends at {expected}"
+        (held - expected).abs() < tolerance,
+        "held at {held}, ramp ends at {expected} ± {tolerance}"
     );
     assert!(
         corrections.iter().all(|c| *c <= held + 1e-9),
