@@ -46,8 +46,10 @@ pub struct PlannerConfig {
     /// Pre-grasp distance back along the grasp's −z, and the straight retreat after placing
     /// (m).
     pub approach_distance: f64,
-    /// Straight lift after gripping (m).
+    /// Straight lift after gripping: the TCP ends this far above the grasp (m).
     pub lift_height: f64,
+    /// First part of the lift back out along the cup's axis, then straight up (m).
+    pub lift_out: f64,
     /// Height of the transfer's goal above the place pose (m).
     pub above_drop: f64,
     /// Gap between the held parcel and the drop-off table at the place pose (m).
@@ -106,6 +108,7 @@ impl Default for PlannerConfig {
             gripper: ToolConfig::default(),
             approach_distance: p.approach_distance,
             lift_height: p.lift_height,
+            lift_out: p.lift_out,
             above_drop: p.above_drop,
             place_clearance: p.place_clearance,
             cartesian_step: p.cartesian_step,
@@ -139,6 +142,7 @@ impl PlannerConfig {
         PickParams {
             approach_distance: self.approach_distance,
             lift_height: self.lift_height,
+            lift_out: self.lift_out,
             above_drop: self.above_drop,
             place_clearance: self.place_clearance,
             cartesian_step: self.cartesian_step,
@@ -194,6 +198,7 @@ impl PlannerConfig {
             .map_err(|e| ConfigError::new("gripper", e.to_string()))?;
         positive("approach_distance", self.approach_distance)?;
         positive("lift_height", self.lift_height)?;
+        non_negative("lift_out", self.lift_out)?;
         non_negative("above_drop", self.above_drop)?;
         non_negative("place_clearance", self.place_clearance)?;
         positive("cartesian_step", self.cartesian_step)?;

@@ -35,8 +35,11 @@ pub struct PickParams {
     /// Pre-grasp distance back along the grasp's −z, and the straight retreat after placing
     /// (m).
     pub approach_distance: f64,
-    /// Straight lift after gripping, world +z (m).
+    /// Straight lift after gripping: the TCP ends this far above the grasp (m).
     pub lift_height: f64,
+    /// The lift's first part: this far back out along the cup's axis, then straight up (m;
+    /// 0 = straight up only). A tilted parcel slides out along its own side faces.
+    pub lift_out: f64,
     /// Height of the transfer's RRT goal above the place pose (m).
     pub above_drop: f64,
     /// Gap between the held parcel's lowest point and the drop-off table at the place pose
@@ -89,6 +92,7 @@ impl Default for PickParams {
         PickParams {
             approach_distance: 0.15,
             lift_height: 0.5,
+            lift_out: 0.0,
             above_drop: 0.3,
             place_clearance: 0.03,
             cartesian_step: 0.03,
@@ -852,8 +856,35 @@ impl PickPlanner {
         )?;
 
         // 3. Lift with the parcel.
-        let lifted = Translation3::new(0.0, 0.0, p.lift_height) * grasp;
-        let Some(lift_line) = self.straight(&q_grasp, &grasp, &lifted, &holding) else {
+        //    First `lift_out` back along the cup's axis (a tilted parcel slides out along its
+        //    own side faces: lifted straight up, an upward-facing side would sweep into the
+        //    neighbour resting against it), then straight up to `lift_height` above the grasp.
+        //    If that is blocked (the parcel's top leans towards a wall), straight up.
+        let lift_line = [p.lift_out, 0.0]
+            .into_iter()
+            .filter(|d| *d >= 0.0)
+            .enumerate()
+            .filter(|(i, d)| *i == 0 || *d != p.lift_out)
+            .find_map(|(_, d)| {
+                let out = grasp * Translation3::new(0.0, 0.0, -d);
+                let rise = (p.lift_height - (out.translation.z - grasp.translation.z)).max(0.0);
+                let lifted = Translation3::new(0.0, 0.0, rise) * out;
+                let mut line = if d > 0.0 {
+                    self.straight(&q_grasp, &grasp, &out, &holding)?
+                } else {
+                    Vec::new()
+                };
+                let q_out = line.last().copied().unwrap_or(q_grasp);
+                line.extend(self.straight(&q_out, &out, &lifted, &holding)?);
+                Some(line)
+            });
+        let out = grasp * Translation3::new(0.0, 0.0, -p.lift_out);
+        let lifted = Translation3::new(
+            0.0,
+            0.0,
+            (p.lift_height - (out.translation.z - grasp.translation.z)).max(0.0),
+        ) * out;
+        let Some(lift_line) = lift_line else {
             if debug {
                 tracing::debug!(
                     candidate = c.id,
@@ -861,7 +892,11 @@ impl PickPlanner {
                     g = ?(self.world.container_pose().inverse() * Point3::from(grasp.translation.vector)).coords.as_slice(),
                     own = ?own.iter().map(|&k| { let b = &self.boxes[k]; [b.min[0], b.min[1], b.max[0], b.max[1], b.max[2]] }).collect::<Vec<_>>(),
                     "no lift: {}",
-                    self.explain_straight(&q_grasp, &grasp, &lifted, &holding, &lift_skip)
+                    self.explain_straight(&q_grasp, &grasp, &out, &holding, &lift_skip)
+                        .or_else(|| {
+                            let q_out = self.straight(&q_grasp, &grasp, &out, &holding)?.pop()?;
+                            self.explain_straight(&q_out, &out, &lifted, &holding, &lift_skip)
+                        })
                         .unwrap_or_default()
                 );
             }

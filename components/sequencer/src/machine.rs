@@ -440,7 +440,11 @@ impl Sequencer {
         let header = PathHeader {
             path_id: run.id,
             speed_scale: self.config.speed_scale,
-            mode: PathMode::Blend as u32,
+            mode: path_mode(
+                self.robot.map(|r| r.position).as_ref(),
+                &run.sent,
+                self.config.blend_max_step,
+            ) as u32,
             reserved: 0,
         };
         let wps = run
@@ -1005,5 +1009,31 @@ impl Sequencer {
             }
             Motion::BackOut => self.next_attempt(now),
         }
+    }
+}
+
+/// The mode of a path through `waypoints` from `from` (the robot's position, if known):
+/// `Blend` if no joint moves more than `max_step` between two consecutive points (the
+/// time-synchronised blend then stays close to the checked straight lines), else
+/// `StopAtEach` (phase-synchronised straight joint-space segments).
+pub fn path_mode(from: Option<&Joints>, waypoints: &[Joints], max_step: f64) -> PathMode {
+    let step = |a: &Joints, b: &Joints| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    let first = match (from, waypoints.first()) {
+        (Some(a), Some(b)) => step(a, b),
+        _ => 0.0,
+    };
+    let longest = waypoints
+        .windows(2)
+        .map(|w| step(&w[0], &w[1]))
+        .fold(first, f64::max);
+    if max_step > 0.0 && longest <= max_step {
+        PathMode::Blend
+    } else {
+        PathMode::StopAtEach
     }
 }
