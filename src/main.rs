@@ -20,7 +20,7 @@ kiste — a real-time component system for robot unloading and bin-picking cells
 
 usage:
   kiste validate FILE                       check a deployment; exit 0 or print every error
-  kiste deploy FILE [--duration D] [--report FILE.json] [--name NAME] [--chaos SPEC] [--quiet]
+  kiste deploy FILE [--duration D] [--report FILE.json] [--name NAME] [--chaos SPEC] [--refill] [--quiet]
                                             run a deployment until Ctrl-C, `kiste stop` or D
   kiste status [DEPLOYMENT] [--json]        components, states, pids, restarts, loop statistics
   kiste stop DEPLOYMENT                     stop a running deployment

@@ -97,13 +97,13 @@ pub(crate) fn launches(d: &ValidDeployment, name: &str) -> Result<Vec<Launch>, S
 }
 
 /// `kiste deploy FILE [--duration D] [--report FILE.json] [--name NAME] [--chaos SPEC]
-/// [--quiet]`.
+/// [--refill] [--quiet]`.
 pub fn deploy(args: &[String]) -> i32 {
     let a = match Args::parse(
         "deploy",
         args,
         &["duration", "report", "name", "chaos"],
-        &["quiet"],
+        &["quiet", "refill"],
     ) {
         Ok(a) => a,
         Err(e) => {
@@ -125,10 +125,16 @@ pub fn deploy(args: &[String]) -> i32 {
             return 2;
         }
     };
-    let deployment = match load(file) {
+    let mut deployment = match load(file) {
         Ok(d) => d,
         Err(code) => return code,
     };
+    if a.flag("refill")
+        && let Err(e) = enable_refill(&mut deployment)
+    {
+        eprintln!("kiste deploy --refill: {e}");
+        return 2;
+    }
     let name = a.value("name").unwrap_or(&deployment.name).to_string();
     if name.is_empty()
         || name.len() > 32
@@ -228,6 +234,51 @@ pub fn deploy(args: &[String]) -> i32 {
     if failed { 1 } else { 0 }
 }
 
+/// Seconds an emptied container stays empty under `--refill` before it is filled again.
+const REFILL_DELAY_S: f64 = 3.0;
+
+/// `--refill` (soak tests): every `scene` refills its emptied container from its cell file's
+/// generator, and every `sequencer` keeps scanning an empty container instead of ending the
+/// job. Both are ordinary config fields (`refill`, `end_on_empty`), set here on the validated
+/// deployment; a file that already sets them is refused rather than overridden silently.
+fn enable_refill(d: &mut ValidDeployment) -> Result<(), String> {
+    let mut scenes = 0;
+    for c in &mut d.components {
+        let field = match c.type_name.as_str() {
+            "scene" => format!("refill: Some({REFILL_DELAY_S:.1})"),
+            "sequencer" => "end_on_empty: false".to_string(),
+            _ => continue,
+        };
+        let name = field.split(':').next().unwrap_or_default();
+        if c.config.contains(&format!("{name}:")) {
+            return Err(format!(
+                "component '{}' sets `{name}` itself; remove it from the file to use --refill",
+                c.name
+            ));
+        }
+        let text = c.config.trim();
+        let body = text
+            .strip_prefix('(')
+            .and_then(|t| t.strip_suffix(')'))
+            .ok_or_else(|| {
+                format!(
+                    "component '{}': its config is not a `( ... )` struct",
+                    c.name
+                )
+            })?;
+        c.config = if body.trim().is_empty() {
+            format!("({field})")
+        } else {
+            format!("({field}, {body})")
+        };
+        scenes += usize::from(c.type_name == "scene");
+    }
+    if scenes == 0 {
+        return Err("the deployment has no scene component to refill".into());
+    }
+    Ok(())
+}
+
 /// After the sequencer reports the container empty, the cell runs this much longer (the
 /// robot finishes its retreat, the last reports arrive) before it is stopped.
 const DONE_GRACE: Duration = Duration::from_secs(2);
@@ -315,5 +366,39 @@ fn print_summary(report: &kiste_deployer::report::Report) {
     }
     if !report.shm_left.is_empty() {
         println!("  left behind: {}", report.shm_left.join(", "));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo(path: &str) -> String {
+        format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))
+    }
+
+    #[test]
+    fn refill_sets_the_scene_and_sequencer_fields_and_the_result_validates() {
+        let mut d = load(&repo("configs/parcel-cell.ron")).expect("valid");
+        enable_refill(&mut d).unwrap();
+        let scene = d.component("scene").unwrap();
+        assert!(
+            scene.config.starts_with("(refill: Some(3.0), "),
+            "{}",
+            scene.config
+        );
+        let seq = d.component("sequencer").unwrap();
+        assert!(seq.config.contains("end_on_empty: false"), "{}", seq.config);
+        // the patched configs are still accepted by the components
+        for name in ["scene", "sequencer"] {
+            let c = d.component(name).unwrap();
+            let t = crate::registry::builtin(&c.type_name).unwrap();
+            (t.check_config)(&c.config).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+        // twice is refused: the fields are set now
+        assert!(enable_refill(&mut d).unwrap_err().contains("sets `refill`"));
+        // a deployment without a scene has nothing to refill
+        let mut demo = load(&repo("configs/demo.ron")).expect("valid");
+        assert!(enable_refill(&mut demo).is_err());
     }
 }

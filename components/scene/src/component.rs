@@ -69,7 +69,7 @@ use kiste_robot_model::RobotModel;
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::config::PoseConfig;
+use crate::config::{CellDescription, Contents, GeneratorConfig, PoseConfig};
 use crate::error::SceneError;
 use crate::geometry::Solid;
 use crate::scene::{Parcel, ParcelId, ParcelState, ReleaseMode, Scene, Truth};
@@ -551,6 +551,20 @@ impl SimWorld {
         self.scene.truth()
     }
 
+    /// Whether no free parcel is left inside the container (and none is held).
+    pub fn container_empty(&self) -> bool {
+        self.held.is_none()
+            && self.scene.parcels_outside_container(0.05).len() == self.scene.parcels().len()
+    }
+
+    /// Fills the emptied container again ([`Scene::refill`]); a new version. Returns the
+    /// number of parcels now in the cell.
+    pub fn refill(&mut self, generator: &GeneratorConfig) -> Result<usize, SceneError> {
+        self.scene.refill(generator)?;
+        self.version += 1;
+        Ok(self.scene.parcels().len())
+    }
+
     /// Follows the gripper: the TCP pose in the world and the robot's vacuum signals.
     ///
     /// Not holding: with the vacuum on (and built up, if the model requires it) and the cup
@@ -811,6 +825,10 @@ pub struct SceneComponentConfig {
     /// If set, the ground truth ([`TruthRecord`]) is written to this file at start and after
     /// every attach, release and settle.
     pub truth_file: Option<String>,
+    /// Soak tests: seconds after the container was emptied until it is filled again by the
+    /// cell file's generator (seed increased by one per refill); `None`: never. The cell
+    /// file's contents must be `Generate`. `kiste deploy --refill` sets it.
+    pub refill: Option<f64>,
 }
 
 impl Default for SceneComponentConfig {
@@ -822,6 +840,7 @@ impl Default for SceneComponentConfig {
             republish_period: 1.0,
             max_parcels: 256,
             truth_file: None,
+            refill: None,
         }
     }
 }
@@ -837,6 +856,10 @@ pub struct SceneComponent {
     mount: Option<RobotMount>,
     published_version: u64,
     last_publish_ns: u64,
+    /// `refill`: the cell file's generator and the refills done so far.
+    refill: Option<(GeneratorConfig, u64)>,
+    /// When the container was found empty (for `refill`).
+    empty_since_ns: Option<u64>,
 }
 
 impl SceneComponent {
@@ -858,6 +881,41 @@ impl SceneComponent {
         self.published_version = world.version();
         self.last_publish_ns = now_ns;
         Ok(())
+    }
+
+    /// `refill`: fills the container again once it has been empty for the configured time.
+    fn refill_if_due(&mut self, now_ns: u64) {
+        let (Some(delay), Some((generator, done)), Some(world)) = (
+            self.config.refill,
+            self.refill.as_mut(),
+            self.world.as_mut(),
+        ) else {
+            return;
+        };
+        if !world.container_empty() {
+            self.empty_since_ns = None;
+            return;
+        }
+        let since = *self.empty_since_ns.get_or_insert(now_ns);
+        if now_ns.saturating_sub(since) < (delay * 1e9) as u64 {
+            return;
+        }
+        *done += 1;
+        let next = GeneratorConfig {
+            seed: generator.seed.wrapping_add(*done),
+            ..generator.clone()
+        };
+        match world.refill(&next) {
+            Ok(n) => tracing::info!(
+                refill = *done,
+                parcels = n,
+                version = world.version(),
+                "container refilled"
+            ),
+            Err(e) => tracing::warn!("refill {done} failed: {e}"),
+        }
+        self.empty_since_ns = None;
+        self.write_truth();
     }
 
     fn write_truth(&self) {
@@ -909,6 +967,14 @@ impl Component for SceneComponent {
         if c.truth_file.as_deref().is_some_and(|p| p.trim().is_empty()) {
             return Err(ConfigError::new("truth_file", "must not be empty"));
         }
+        if c.refill
+            .is_some_and(|d| !(d.is_finite() && (0.0..=3600.0).contains(&d)))
+        {
+            return Err(ConfigError::new(
+                "refill",
+                "must be Some(seconds) in [0, 3600] or None",
+            ));
+        }
         Ok(())
     }
 
@@ -927,6 +993,8 @@ impl Component for SceneComponent {
             mount: None,
             published_version: 0,
             last_publish_ns: 0,
+            refill: None,
+            empty_since_ns: None,
         })
     }
 
@@ -946,6 +1014,21 @@ impl Component for SceneComponent {
             "scene loaded from {}",
             self.config.scene
         );
+        self.refill = match self.config.refill {
+            None => None,
+            Some(_) => match CellDescription::load(Path::new(&self.config.scene))
+                .map_err(|e| ComponentError::new(format!("scene: {e}")))?
+                .contents
+            {
+                Contents::Generate(g) => Some((g, 0)),
+                Contents::Parcels(_) => {
+                    return Err(ComponentError::new(format!(
+                        "refill: {} lists its parcels; refilling needs a `Generate` cell file",
+                        self.config.scene
+                    )));
+                }
+            },
+        };
         self.gripper = gripper;
         self.world = Some(SimWorld::new(scene, gripper, self.config.settle_after_lift));
         self.mount = Some(mount);
@@ -992,6 +1075,7 @@ impl Component for SceneComponent {
                 None => tracing::warn!("robot state with non-finite joint positions ignored"),
             }
         }
+        self.refill_if_due(cx.now_ns);
         let version = self.world.as_ref().map(SimWorld::version).unwrap_or(0);
         let period_ns = (self.config.republish_period * 1e9) as u64;
         if version != self.published_version
@@ -1074,6 +1158,42 @@ mod tests {
         let seal = g.find_seal(&scene, &down_at(2.0, 0.0, 0.32)).unwrap();
         assert_eq!(seal.parcel, id);
         assert!(seal.gap.abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_emptied_container_is_refilled_with_new_ids() {
+        let mut scene = empty_cell();
+        let stray = scene
+            .add_parcel(
+                Vector3::new(0.3, 0.3, 0.2),
+                3.0,
+                Isometry3::translation(0.5, 1.5, 0.1),
+            )
+            .unwrap();
+        let mut world = SimWorld::new(scene, GripperModel::default(), 0.05);
+        assert!(
+            world.container_empty(),
+            "a parcel beside the container does not count"
+        );
+        let v0 = world.version();
+        let generator = GeneratorConfig {
+            count: 5,
+            size_min: [0.15, 0.12, 0.10],
+            size_max: [0.40, 0.35, 0.25],
+            mass_min: 1.0,
+            mass_max: 12.0,
+            seed: 8,
+            yaw_jitter: 0.3,
+            tilt_jitter: 0.05,
+        };
+        assert_eq!(world.refill(&generator).unwrap(), 5);
+        assert!(world.version() > v0);
+        assert!(!world.container_empty());
+        // the stray was cleared, and no id is reused
+        let ids: Vec<u32> = world.scene().parcels().iter().map(|p| p.id.0).collect();
+        assert!(ids.iter().all(|id| *id > stray.0), "{ids:?}");
+        assert!(world.scene().parcels_outside_container(0.01).is_empty());
+        assert_eq!(world.scene().removed().len(), 1);
     }
 
     #[test]

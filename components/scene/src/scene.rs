@@ -152,6 +152,27 @@ impl Scene {
         Ok(scene)
     }
 
+    /// Fills an empty container again with generated parcels, settled with physics, their ids
+    /// continuing after every id used so far (soak tests that keep a cell busy). Parcels still
+    /// in the scene are removed first — after unloading only strays dropped beside the
+    /// container can be left, which an operator would clear.
+    pub fn refill(
+        &mut self,
+        generator: &crate::config::GeneratorConfig,
+    ) -> Result<crate::generate::GenerateReport, SceneError> {
+        if self.parcels.iter().any(Parcel::is_attached) {
+            return Err(SceneError::Invalid {
+                field: "refill".into(),
+                reason: "the gripper holds a parcel".into(),
+            });
+        }
+        let strays: Vec<ParcelId> = self.parcels.iter().map(|p| p.id).collect();
+        for id in strays {
+            self.remove(id)?;
+        }
+        crate::generate::fill(self, generator)
+    }
+
     /// Loads a RON cell file (see [`Scene::load`]).
     pub fn load_file(path: &std::path::Path) -> Result<Scene, SceneError> {
         Scene::load(&CellDescription::load(path)?)
