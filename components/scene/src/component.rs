@@ -903,7 +903,7 @@ impl SceneComponent {
         *done += 1;
         let next = GeneratorConfig {
             seed: generator.seed.wrapping_add(*done),
-            ..generator.clone()
+            ..*generator
         };
         match world.refill(&next) {
             Ok(n) => tracing::info!(
