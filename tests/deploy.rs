@@ -412,3 +412,49 @@ fn swap_replaces_one_component_at_run_time_and_reports_the_consumer_gap() {
     sb.wait(d, Duration::from_secs(30));
     assert!(shm_files("ks_swap_").is_empty());
 }
+
+#[test]
+fn chaos_kills_the_named_component_and_its_restart_policy_brings_it_back() {
+    let sb = Sandbox::new("chaos1");
+    let file = sb.file("chaos1.ron", &pipeline("chaos1", "OnFailure(max: 3)"));
+    // a name the deployment does not have is refused before anything starts
+    let out = sb.run(&["deploy", file.to_str().unwrap(), "--chaos", "nope@1s"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no component 'nope'"), "{err}");
+    let report_path = sb.dir.join("chaos1.json");
+    let out = sb.run(&[
+        "deploy",
+        file.to_str().unwrap(),
+        "--duration",
+        "5s",
+        "--chaos",
+        "relay@1s",
+        "--report",
+        report_path.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = report(&sb, "chaos1");
+    let kills = r["chaos"].as_array().expect("chaos section");
+    assert_eq!(kills.len(), 1, "{kills:?}");
+    assert_eq!(kills[0]["component"], "relay");
+    assert_eq!(kills[0]["killed"], true);
+    assert!(
+        kills[0]["t_s"].as_f64().unwrap() >= 1.0,
+        "not before its time: {kills:?}"
+    );
+    assert_eq!(
+        r["components"]["relay"]["restarts"], 1,
+        "{}",
+        r["components"]["relay"]
+    );
+    assert_eq!(r["components"]["relay"]["state"], "running");
+    // data flowed again through the restarted relay
+    assert!(port_count(&r, "relay", "output", "sent") > 100);
+    assert_eq!(r["components"]["source"]["restarts"], 0);
+    assert!(shm_files("ks_chaos1_").is_empty());
+}
