@@ -860,24 +860,45 @@ impl PickPlanner {
         //    own side faces: lifted straight up, an upward-facing side would sweep into the
         //    neighbour resting against it), then straight up to `lift_height` above the grasp.
         //    If that is blocked (the parcel's top leans towards a wall), straight up.
-        let lift_line = [p.lift_out, 0.0]
-            .into_iter()
-            .filter(|d| *d >= 0.0)
-            .enumerate()
-            .filter(|(i, d)| *i == 0 || *d != p.lift_out)
-            .find_map(|(_, d)| {
-                let out = grasp * Translation3::new(0.0, 0.0, -d);
-                let rise = (p.lift_height - (out.translation.z - grasp.translation.z)).max(0.0);
-                let lifted = Translation3::new(0.0, 0.0, rise) * out;
-                let mut line = if d > 0.0 {
-                    self.straight(&q_grasp, &grasp, &out, &holding)?
-                } else {
-                    Vec::new()
-                };
-                let q_out = line.last().copied().unwrap_or(q_grasp);
-                line.extend(self.straight(&q_out, &out, &lifted, &holding)?);
-                Some(line)
-            });
+        //    Moving out along the axis also moves the parcel sideways: against the static
+        //    cell (exactly known: container walls) it is checked as the largest parcel
+        //    (`max_parcel_footprint` around the grasp point) too.
+        let static_world = self.world_without(&(0..self.boxes.len()).collect::<Vec<_>>());
+        let reach = {
+            let h = est.carry.size.z;
+            let centre = Isometry3::from_parts(
+                Translation3::from(grasp.translation.vector - Vector3::new(0.0, 0.0, h / 2.0)),
+                self.world.container_pose().rotation,
+            );
+            HeldParcel::from_poses(
+                &grasp,
+                &centre,
+                Vector3::new(p.max_parcel_footprint[0], p.max_parcel_footprint[1], h),
+            )
+        };
+        let holding_static = Checker {
+            robot: &self.robot,
+            world: &static_world,
+            query: Query::holding(reach),
+        };
+        let mut distances = vec![p.lift_out];
+        if p.lift_out > 0.0 {
+            distances.push(0.0);
+        }
+        let lift_line = distances.into_iter().find_map(|d| {
+            let out = grasp * Translation3::new(0.0, 0.0, -d);
+            let rise = (p.lift_height - (out.translation.z - grasp.translation.z)).max(0.0);
+            let lifted = Translation3::new(0.0, 0.0, rise) * out;
+            let mut line = if d > 0.0 {
+                self.straight(&q_grasp, &grasp, &out, &holding_static)?;
+                self.straight(&q_grasp, &grasp, &out, &holding)?
+            } else {
+                Vec::new()
+            };
+            let q_out = line.last().copied().unwrap_or(q_grasp);
+            line.extend(self.straight(&q_out, &out, &lifted, &holding)?);
+            Some(line)
+        });
         let out = grasp * Translation3::new(0.0, 0.0, -p.lift_out);
         let lifted = Translation3::new(
             0.0,
