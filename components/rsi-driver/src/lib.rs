@@ -16,6 +16,11 @@
 //! * [`component::RsiDriverComponent`]: the `rsi-driver` kiste component that puts all of it
 //!   on ports (set-points in, robot state and link counters out).
 //!
+//! The gripper travels on the controller's digital I/O, as on a real cell: a digital output
+//! word in `<Sen>` (`sen.digital_output`, e.g. `<DiO>1</DiO>`) switches the vacuum, a digital
+//! input word in `<Rob>` (`rob.digital_input`, e.g. `<DiI>1</DiI>`) reports the vacuum switch,
+//! which the driver publishes as `RobotState::vacuum_ok`.
+//!
 //! Units: radians and metres in the API; degrees and millimetres only on the wire.
 //!
 //! ```
