@@ -50,6 +50,8 @@ pub struct PlannerConfig {
     pub lift_height: f64,
     /// First part of the lift back out along the cup's axis, then straight up (m).
     pub lift_out: f64,
+    /// A box higher than the grasped face this close to its flat top refuses the lift (m).
+    pub lift_guard: f64,
     /// Height of the transfer's goal above the place pose (m).
     pub above_drop: f64,
     /// Gap between the held parcel and the drop-off table at the place pose (m).
@@ -109,6 +111,7 @@ impl Default for PlannerConfig {
             approach_distance: p.approach_distance,
             lift_height: p.lift_height,
             lift_out: p.lift_out,
+            lift_guard: p.lift_guard,
             above_drop: p.above_drop,
             place_clearance: p.place_clearance,
             cartesian_step: p.cartesian_step,
@@ -143,6 +146,7 @@ impl PlannerConfig {
             approach_distance: self.approach_distance,
             lift_height: self.lift_height,
             lift_out: self.lift_out,
+            lift_guard: self.lift_guard,
             above_drop: self.above_drop,
             place_clearance: self.place_clearance,
             cartesian_step: self.cartesian_step,
@@ -199,6 +203,7 @@ impl PlannerConfig {
         positive("approach_distance", self.approach_distance)?;
         positive("lift_height", self.lift_height)?;
         non_negative("lift_out", self.lift_out)?;
+        non_negative("lift_guard", self.lift_guard)?;
         non_negative("above_drop", self.above_drop)?;
         non_negative("place_clearance", self.place_clearance)?;
         positive("cartesian_step", self.cartesian_step)?;

@@ -70,6 +70,9 @@ pub struct PickParams {
     /// lower tops reaching into its footprint. What lies on or leans into the parcel's top
     /// part is checked.
     pub lift_depth: f64,
+    /// A snapshot box higher than the grasped face within this distance of its flat top
+    /// refuses the lift (m; 0 = no such check): it may rest on the parcel's hidden edge.
+    pub lift_guard: f64,
     /// Flat-top tolerance when growing the parcel footprint over snapshot boxes (m).
     pub surface_tolerance: f64,
     /// How much the snapshot's boxes are grown sideways and upwards (the collision model's
@@ -93,6 +96,7 @@ impl Default for PickParams {
             approach_distance: 0.15,
             lift_height: 0.5,
             lift_out: 0.0,
+            lift_guard: 0.0,
             above_drop: 0.3,
             place_clearance: 0.03,
             cartesian_step: 0.03,
@@ -202,6 +206,10 @@ pub struct HeldEstimate {
     /// lower neighbours and the parcel's own sides. Lifted straight up, the parcel moves
     /// away from them, so the lift is checked without them too.
     pub below: Vec<usize>,
+    /// Indices of the snapshot boxes above the face's plane (by more than
+    /// `surface_tolerance`) within `lift_guard` of the flat top: with any, the lift is
+    /// refused (a taller neighbour may rest on the parcel's hidden edge; take it first).
+    pub above: Vec<usize>,
 }
 
 /// A configuration check against one world with one query: the bridge between the collision
@@ -543,6 +551,7 @@ impl PickPlanner {
         );
         let mut own = Vec::new();
         let mut below = Vec::new();
+        let mut above = Vec::new();
         let (lo, hi) = match seed {
             None => {
                 let s = p.default_parcel_size;
@@ -608,6 +617,21 @@ impl PickPlanner {
                         below.push(j);
                     }
                 }
+                // Boxes above the face's plane within `lift_guard` of the flat top found: a
+                // neighbour whose edge may rest on the part of the parcel the scan cannot
+                // see.
+                let guard = p.lift_guard;
+                if guard > 0.0 {
+                    for (j, b) in self.boxes.iter().enumerate() {
+                        let near = b.max[0] > lo[0] - guard
+                            && b.min[0] < hi[0] + guard
+                            && b.max[1] > lo[1] - guard
+                            && b.min[1] < hi[1] + guard;
+                        if !member[j] && near && top_off(b) > tol {
+                            above.push(j);
+                        }
+                    }
+                }
                 (lo, hi)
             }
         };
@@ -664,6 +688,7 @@ impl PickPlanner {
             carry,
             own,
             below,
+            above,
         }
     }
 
@@ -814,6 +839,17 @@ impl PickPlanner {
         // The held parcel hangs under the cup as the chosen grasp holds it.
         let est = self.estimate_parcel(&grasp);
         let held = est.lift;
+        if !est.above.is_empty() {
+            if debug {
+                tracing::debug!(
+                    candidate = c.id,
+                    "no lift: {} higher boxes within lift_guard (first {})",
+                    est.above.len(),
+                    est.above[0]
+                );
+            }
+            return Err(CandidateFailure::NoLift);
+        }
         let mut lift_skip = est.own.clone();
         lift_skip.extend_from_slice(&est.below);
         let lift_world = self.world_without(&lift_skip);
