@@ -485,10 +485,23 @@ impl Component for PlannerComponent {
         let Some(handler) = self.handler.as_mut() else {
             return Err(ComponentError::new("planner not configured"));
         };
-        if let Read::New(m) = self.snapshot.read()
-            && let Err(e) = handler.set_snapshot(m.header, m.data)
-        {
-            tracing::warn!("snapshot {} ignored: {e}", m.header.version);
+        if let Read::New(m) = self.snapshot.read() {
+            if let Err(e) = handler.set_snapshot(m.header, m.data) {
+                tracing::warn!("snapshot {} ignored: {e}", m.header.version);
+            } else {
+                let p = &m.header.container_pose;
+                tracing::debug!(
+                    version = m.header.version,
+                    "snapshot applied, container at ({:.4}, {:.4}, {:.4}) q ({:.4}, {:.4}, {:.4}, {:.4})",
+                    p.x,
+                    p.y,
+                    p.z,
+                    p.qx,
+                    p.qy,
+                    p.qz,
+                    p.qw
+                );
+            }
         }
         if let Read::New(m) = self.grasps.read() {
             handler.set_grasps(m.header, m.data);

@@ -206,8 +206,8 @@ pub struct HeldEstimate {
     /// lower neighbours and the parcel's own sides. Lifted straight up, the parcel moves
     /// away from them, so the lift is checked without them too.
     pub below: Vec<usize>,
-    /// Indices of the snapshot boxes above the face's plane (by more than
-    /// `surface_tolerance`) within `lift_guard` of the flat top: with any, the lift is
+    /// Indices of the snapshot boxes within `lift_guard` of a box of the flat top and higher
+    /// than it by more than `surface_tolerance`: with any, the lift is
     /// refused (a taller neighbour may rest on the parcel's hidden edge; take it first).
     pub above: Vec<usize>,
 }
@@ -617,17 +617,25 @@ impl PickPlanner {
                         below.push(j);
                     }
                 }
-                // Boxes above the face's plane within `lift_guard` of the flat top found: a
+                // Boxes higher than the flat top found, within `lift_guard` of it: a
                 // neighbour whose edge may rest on the part of the parcel the scan cannot
                 // see.
+                // Each is compared with the flat top's box it adjoins (a local step up).
                 let guard = p.lift_guard;
                 if guard > 0.0 {
                     for (j, b) in self.boxes.iter().enumerate() {
-                        let near = b.max[0] > lo[0] - guard
-                            && b.min[0] < hi[0] + guard
-                            && b.max[1] > lo[1] - guard
-                            && b.min[1] < hi[1] + guard;
-                        if !member[j] && near && top_off(b) > tol {
+                        if member[j] {
+                            continue;
+                        }
+                        let step_up = own.iter().any(|&k| {
+                            let a = &self.boxes[k];
+                            b.max[0] > a.min[0] - guard
+                                && b.min[0] < a.max[0] + guard
+                                && b.max[1] > a.min[1] - guard
+                                && b.min[1] < a.max[1] + guard
+                                && b.max[2] > a.max[2] + tol
+                        });
+                        if step_up {
                             above.push(j);
                         }
                     }
@@ -1157,6 +1165,30 @@ impl PickPlanner {
         }
         if wps.len() > p.max_waypoints {
             return Err(CandidateFailure::TooManyWaypoints(wps.len()));
+        }
+        // The whole joint path once more against the static cell (the exactly known walls
+        // and rims), empty gripper, at the check step: a last guard on the assembly.
+        let bare = Checker {
+            robot: &self.robot,
+            world: &static_world,
+            query: Query {
+                tool_tip_clearance: p.tip_clearance,
+                ..Query::default()
+            },
+        };
+        for (i, w) in wps.windows(2).enumerate() {
+            if !bare.motion_free(&w[0].position, &w[1].position, p.rrt.check_step) {
+                tracing::error!(
+                    candidate = c.id,
+                    "assembled plan hits the static cell between waypoints {i} and {}: {}",
+                    i + 1,
+                    self.explain_at(&w[1].position, &bare, &[])
+                );
+                return Err(CandidateFailure::NoPath(
+                    PickSegment::from_u32(w[1].segment).unwrap_or(PickSegment::Approach),
+                    RrtError::GoalInCollision,
+                ));
+            }
         }
         Ok(PickPlan {
             waypoints: wps,
