@@ -167,6 +167,9 @@ pub struct PickPlan {
     /// Snapshot boxes taken for the grasped parcel's: the final approach and the lift were
     /// checked in the world without them ([`PickPlanner::world_without`]).
     pub grasped_boxes: Vec<usize>,
+    /// Snapshot boxes the lift was checked without: the grasped parcel's own and the lower
+    /// boxes beside it ([`HeldEstimate::below`]).
+    pub lift_cleared_boxes: Vec<usize>,
     /// The check of the straight lift (parcel at its flat-top size).
     pub lift_query: Query,
     /// The check of the transfer after the lift and of the place (without the padding the
@@ -1204,6 +1207,7 @@ impl PickPlanner {
             length: length + straight_total,
             held: carried,
             grasped_boxes: own.clone(),
+            lift_cleared_boxes: lift_skip.clone(),
             lift_query: holding.query,
             transfer_query: placing.query,
             transfer_cleared,

@@ -121,6 +121,13 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
         // The final approach and the lift were checked without the grasped parcel's own
         // boxes; every other box (taller neighbours included) stays an obstacle.
         let cleared = planner.world_without(&plan.grasped_boxes);
+        // The lift is checked without the lower boxes beside the parcel too.
+        assert!(
+            plan.grasped_boxes
+                .iter()
+                .all(|b| plan.lift_cleared_boxes.contains(b))
+        );
+        let lift_world = planner.world_without(&plan.lift_cleared_boxes);
         assert!(!plan.grasped_boxes.is_empty());
         let approach_q = Query::default();
         let touching = Query {
@@ -148,7 +155,7 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
             let (w, q) = match seg[i + 1] {
                 0 if i >= pre_index => (&cleared, &touching),
                 0 => (planner.world(), &approach_q),
-                1 if i < lift_end => (&cleared, &holding),
+                1 if i < lift_end => (&lift_world, &holding),
                 1 => (transfer_world, &transfer_q),
                 _ => (planner.world(), &after),
             };
