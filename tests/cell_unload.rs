@@ -1,0 +1,144 @@
+//! The automatic unloading cycle end to end, as real processes: `configs/parcel-cell.ron`
+//! (scene with the 40-parcel reference container, laser, vision, collision model, strategy,
+//! planner, sequencer, motion generator, RSI driver, simulated KR 150 over UDP), shortened for
+//! CI by the sequencer's `max_picks`: the first parcels are unloaded to the drop-off, and the
+//! simulated robot's independent true-scene check counts no collision and no limit violation.
+//! (Emptying the whole container is `kiste deploy configs/parcel-cell.ron`.)
+
+mod common;
+mod rsi_support;
+
+use common::{Sandbox, shm_files};
+use rsi_support::free_udp_port;
+
+/// Parcels a run unloads before the sequencer reports the job done.
+const PICKS: u64 = 2;
+/// The same with faults injected: long enough for every planned kill to fall inside it.
+const CHAOS_PICKS: u64 = 3;
+
+fn repo_file(path: &str) -> String {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// Deploys the cell shortened to `picks` picks on a free RSI port (`extra` arguments
+/// appended) and returns the parsed report, the stdout and the tail of the log; panics with
+/// both if the deployment failed.
+fn unload(
+    sb: &Sandbox,
+    name: &str,
+    picks: u64,
+    extra: &[&str],
+) -> (serde_json::Value, String, String) {
+    let deployment = repo_file("configs/parcel-cell.ron");
+    assert!(deployment.matches("49153").count() >= 2);
+    let sequencer = "type: \"sequencer\",\n            config: (";
+    assert!(
+        deployment.contains(sequencer),
+        "the sequencer entry changed shape"
+    );
+    let port = free_udp_port();
+    let file = sb.file(
+        "parcel-cell.ron",
+        &deployment
+            .replace(sequencer, &format!("{sequencer}max_picks: Some({picks}), "))
+            .replace("49153", &port.to_string()),
+    );
+    let report_path = sb.dir.join("report.json");
+    let out = sb
+        .kiste()
+        .env("RUST_LOG", "info")
+        .arg("deploy")
+        .arg(&file)
+        .args(["--name", name, "--duration", "240s", "--quiet", "--report"])
+        .arg(&report_path)
+        .args(extra)
+        .output()
+        .expect("run kiste deploy");
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = stderr.lines().collect();
+    let tail = lines[lines.len().saturating_sub(60)..].join("\n");
+    assert!(out.status.success(), "deploy failed:\n{stdout}\n{tail}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    (r, stdout, tail)
+}
+
+/// What every run must show: the sequencer done after its picks, each parcel at the drop-off
+/// with its metrics, no collision, no limit violation, nothing lost or left behind.
+fn assert_unloaded(
+    sb: &Sandbox,
+    r: &serde_json::Value,
+    name: &str,
+    picks: u64,
+    stdout: &str,
+    tail: &str,
+) {
+    let cell = &r["cell"];
+    // The scene (ground truth) removed that many parcels at the drop-off.
+    let scene_log =
+        std::fs::read_to_string(sb.run_dir(name).join("logs/scene.log")).expect("the scene's log");
+    assert_eq!(
+        scene_log.matches("Removed(").count() as u64,
+        picks,
+        "{scene_log}"
+    );
+    assert_eq!(cell["job_done"], true, "{stdout}\n{tail}");
+    assert_eq!(cell["final_state"], "Done", "{cell:#}");
+    assert_eq!(cell["parcels_unloaded"], picks, "{cell:#}");
+    assert_eq!(cell["collisions"], 0, "{cell:#}\n{tail}");
+    assert_eq!(cell["limit_violations"], 0, "{cell:#}");
+    assert_eq!(cell["lost_messages"], 0, "{cell:#}");
+    let reports = cell["picks"].as_array().unwrap();
+    let done: Vec<&serde_json::Value> = reports.iter().filter(|p| p["succeeded"] == true).collect();
+    assert_eq!(done.len() as u64, picks);
+    for p in &done {
+        assert!(p["execution_s"].as_f64().unwrap() > 0.5, "{p}");
+        assert!(p["scan_to_first_setpoint_s"].as_f64().unwrap() > 0.0, "{p}");
+        assert!(p["planning_s"].as_f64().unwrap() > 0.0, "{p}");
+    }
+    assert_eq!(r["shm_left"].as_array().map(Vec::len), Some(0));
+    let prefix = format!("ks_{name}_");
+    assert!(shm_files(&prefix).is_empty(), "{:?}", shm_files(&prefix));
+}
+
+#[test]
+fn the_cell_unloads_parcels_to_the_drop_off_without_collisions() {
+    let sb = Sandbox::new("unload");
+    let (r, stdout, tail) = unload(&sb, "unload", PICKS, &[]);
+    assert_unloaded(&sb, &r, "unload", PICKS, &stdout, &tail);
+    for (name, c) in r["components"].as_object().unwrap() {
+        assert_eq!(c["restarts"], 0, "{name} restarted: {c}");
+    }
+}
+
+/// Vision, planner, strategy and collision model are killed with SIGKILL while picks are
+/// under way; each is restarted and the cycle recovers.
+#[test]
+fn killed_perception_and_planning_components_restart_and_the_cycle_recovers() {
+    let sb = Sandbox::new("chaos");
+    let spec = "vision@5s,planner@10s,strategy@15s,collision@20s";
+    let (r, stdout, tail) = unload(&sb, "chaos", CHAOS_PICKS, &["--chaos", spec]);
+    assert_unloaded(&sb, &r, "chaos", CHAOS_PICKS, &stdout, &tail);
+    let kills = r["chaos"].as_array().expect("the report lists the kills");
+    for k in ["vision", "planner", "strategy", "collision"] {
+        let event = kills
+            .iter()
+            .find(|e| e["component"] == k)
+            .unwrap_or_else(|| panic!("{k} was not killed: {kills:?} (the job ended first?)"));
+        assert_eq!(event["killed"], true, "{event}");
+        assert!(
+            r["components"][k]["restarts"].as_u64().unwrap() >= 1,
+            "{k}: {}",
+            r["components"][k]
+        );
+    }
+    for k in ["generator", "rsi", "robot", "scene", "sequencer"] {
+        assert_eq!(
+            r["components"][k]["restarts"], 0,
+            "{k}: {}",
+            r["components"][k]
+        );
+    }
+}
