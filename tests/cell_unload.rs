@@ -142,3 +142,23 @@ fn killed_perception_and_planning_components_restart_and_the_cycle_recovers() {
         );
     }
 }
+
+/// The motion generator is killed with SIGKILL while the robot moves: the RSI driver brakes
+/// the robot within its limits, the generator restarts from the robot's actual state, the
+/// sequencer sends the interrupted path again, and the cycle goes on.
+#[test]
+fn a_killed_motion_generator_brakes_the_robot_and_the_cycle_continues() {
+    let sb = Sandbox::new("genkill");
+    let (r, stdout, tail) = unload(&sb, "genkill", PICKS, &["--chaos", "generator@9s"]);
+    assert_unloaded(&sb, &r, "genkill", PICKS, &stdout, &tail);
+    assert_eq!(r["chaos"][0]["killed"], true, "{}", r["chaos"]);
+    assert_eq!(r["components"]["generator"]["restarts"], 1);
+    // the driver lost the set-point stream once and braked
+    let link = r["components"]["rsi"]["ports"]["setpoint_faults"]["sent"]
+        .as_u64()
+        .unwrap();
+    assert!(link >= 1, "{}", r["components"]["rsi"]);
+    for k in ["rsi", "robot", "sequencer", "planner"] {
+        assert_eq!(r["components"][k]["restarts"], 0, "{k}");
+    }
+}
