@@ -30,6 +30,24 @@ fn unload(
     picks: u64,
     extra: &[&str],
 ) -> (serde_json::Value, String, String) {
+    // An attempt can fail (no vacuum, no path, a stage killed by a test and timing out): allow
+    // more failures in a row than the cell's three before operator help, which no one gives
+    // here. The report still counts every failure.
+    unload_with(
+        sb,
+        name,
+        &format!("max_picks: Some({picks}), max_failures: 8, "),
+        extra,
+    )
+}
+
+/// As [`unload`], with `sequencer` (fields and a trailing comma) set in the sequencer's config.
+fn unload_with(
+    sb: &Sandbox,
+    name: &str,
+    sequencer_fields: &str,
+    extra: &[&str],
+) -> (serde_json::Value, String, String) {
     let deployment = repo_file("configs/parcel-cell.ron");
     assert!(deployment.matches("49153").count() >= 2);
     let sequencer = "type: \"sequencer\",\n            config: (";
@@ -41,7 +59,7 @@ fn unload(
     let file = sb.file(
         "parcel-cell.ron",
         &deployment
-            .replace(sequencer, &format!("{sequencer}max_picks: Some({picks}), "))
+            .replace(sequencer, &format!("{sequencer}{sequencer_fields}"))
             .replace("49153", &port.to_string()),
     );
     let report_path = sb.dir.join("report.json");
