@@ -213,7 +213,9 @@ fn state_line(source: &str, s: &RobotState) -> String {
     )
 }
 
-fn subscriber<T: kiste_realtime::Payload>(
+/// A subscriber to a deployment's fixed-payload output service (shared with the cell's
+/// progress display).
+pub(crate) fn subscriber<T: kiste_realtime::Payload>(
     node: &Node<Ipc>,
     service: &str,
 ) -> Option<iceoryx2::port::subscriber::Subscriber<Ipc, T, FrameHeader>> {

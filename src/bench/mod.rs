@@ -3,7 +3,7 @@
 mod cell;
 mod collision;
 mod ipc;
-mod loop_bench;
+pub(crate) mod loop_bench;
 mod planner;
 mod trajectory;
 mod vision;

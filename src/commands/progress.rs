@@ -21,22 +21,12 @@ use kiste_interfaces::picking::{
 };
 use kiste_realtime::ports::{FrameHeader, Ipc};
 use kiste_realtime::runner::domain_config;
+
+use crate::bench::loop_bench::subscriber;
 use kiste_realtime::status::ComponentStatus;
 use serde_json::{Value, json};
 
 type Sub<T> = iceoryx2::port::subscriber::Subscriber<Ipc, T, FrameHeader>;
-
-fn subscriber<T: kiste_realtime::Payload>(node: &Node<Ipc>, service: &str) -> Option<Sub<T>> {
-    let name: ServiceName = service.try_into().ok()?;
-    node.service_builder(&name)
-        .publish_subscribe::<T>()
-        .user_header::<FrameHeader>()
-        .open()
-        .ok()?
-        .subscriber_builder()
-        .create()
-        .ok()
-}
 
 /// Follows one sequencer (see the module documentation).
 pub struct CellObserver {

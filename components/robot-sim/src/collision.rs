@@ -29,7 +29,8 @@ use kiste_collision_model::{
 };
 use kiste_interfaces::{Joints, NO_PARCEL, ParcelPose, SceneStateHeader};
 use kiste_realtime::ConfigError;
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use kiste_scene::component::pose_from_msg as pose;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// Configuration of the independent collision check (`collision` in the robot-sim config).
@@ -245,25 +246,11 @@ impl CollisionMonitor {
     }
 }
 
-fn pose(p: &kiste_interfaces::Pose) -> Option<Isometry3<f64>> {
-    let v = [p.x, p.y, p.z, p.qx, p.qy, p.qz, p.qw];
-    if !v.iter().all(|c| c.is_finite()) {
-        return None;
-    }
-    let q = Quaternion::new(p.qw, p.qx, p.qy, p.qz);
-    if (q.norm() - 1.0).abs() > 1e-3 {
-        return None;
-    }
-    Some(Isometry3::from_parts(
-        Translation3::new(p.x, p.y, p.z),
-        UnitQuaternion::from_quaternion(q),
-    ))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use kiste_interfaces::{Pose, parcel_flags};
+    use nalgebra::Isometry3;
     use std::f64::consts::FRAC_PI_2;
 
     fn monitor() -> CollisionMonitor {
