@@ -16,6 +16,35 @@
 
 use iceoryx2::prelude::*;
 
+/// Declares a `#[repr(u32)]` wire enum with a checked decoder `from_u32`.
+macro_rules! wire_enum {
+    ($(#[$meta:meta])* pub enum $name:ident { $($(#[$vmeta:meta])* $variant:ident = $value:literal,)+ }) => {
+        $(#[$meta])*
+        #[repr(u32)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum $name {
+            $($(#[$vmeta])* $variant = $value,)+
+        }
+
+        impl $name {
+            /// Decodes the wire value (`None` for an unknown one: data from outside).
+            pub fn from_u32(v: u32) -> Option<Self> {
+                match v {
+                    $($value => Some($name::$variant),)+
+                    _ => None,
+                }
+            }
+
+            /// The variant's name, for logs and reports.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($name::$variant => stringify!($variant),)+
+                }
+            }
+        }
+    };
+}
+
 pub mod picking;
 
 /// A scalar signal sample, used by the basic demo and test components.
@@ -301,30 +330,17 @@ impl Default for GripperContact {
     }
 }
 
-/// What a [`SensorFault`] reports.
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SensorFaultKind {
-    /// A recorded cloud file could not be read; it was skipped.
-    CorruptFile = 1,
-    /// A simulated acquisition failed (e.g. a flange-mounted sensor without a flange pose).
-    AcquisitionFailed = 2,
-    /// A scene-state message was inconsistent and was not applied.
-    BadWorldState = 3,
-    /// A cloud larger than the configured maximum was skipped.
-    TooManyPoints = 4,
-}
-
-impl SensorFaultKind {
-    /// Decodes the wire value.
-    pub fn from_u32(v: u32) -> Option<Self> {
-        Some(match v {
-            1 => SensorFaultKind::CorruptFile,
-            2 => SensorFaultKind::AcquisitionFailed,
-            3 => SensorFaultKind::BadWorldState,
-            4 => SensorFaultKind::TooManyPoints,
-            _ => return None,
-        })
+wire_enum! {
+    /// What a [`SensorFault`] reports.
+    pub enum SensorFaultKind {
+        /// A recorded cloud file could not be read; it was skipped.
+        CorruptFile = 1,
+        /// A simulated acquisition failed (e.g. a flange-mounted sensor without a flange pose).
+        AcquisitionFailed = 2,
+        /// A scene-state message was inconsistent and was not applied.
+        BadWorldState = 3,
+        /// A cloud larger than the configured maximum was skipped.
+        TooManyPoints = 4,
     }
 }
 
@@ -424,33 +440,19 @@ pub const AXES: usize = 6;
 /// Joint positions of all axes (rad).
 pub type Joints = [f64; AXES];
 
-/// State of the motion generator, carried in every [`JointSetpoint`].
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum MotionState {
-    /// At rest, no path.
-    Idle = 0,
-    /// Following a path.
-    Moving = 1,
-    /// Decelerating after a stop command.
-    Stopping = 2,
-    /// The last path is done; at rest on its last waypoint.
-    Done = 3,
-    /// The path was aborted; at rest.
-    Aborted = 4,
-}
-
-impl MotionState {
-    /// Decodes the wire value.
-    pub fn from_u32(v: u32) -> Option<Self> {
-        Some(match v {
-            0 => MotionState::Idle,
-            1 => MotionState::Moving,
-            2 => MotionState::Stopping,
-            3 => MotionState::Done,
-            4 => MotionState::Aborted,
-            _ => return None,
-        })
+wire_enum! {
+    /// State of the motion generator, carried in every [`JointSetpoint`].
+    pub enum MotionState {
+        /// At rest, no path.
+        Idle = 0,
+        /// Following a path.
+        Moving = 1,
+        /// Decelerating after a stop command.
+        Stopping = 2,
+        /// The last path is done; at rest on its last waypoint.
+        Done = 3,
+        /// The path was aborted; at rest.
+        Aborted = 4,
     }
 }
 
@@ -662,46 +664,28 @@ pub struct VacuumCommand {
     pub on: u32,
 }
 
-/// What a [`RobotEvent`] reports.
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RobotEventKind {
-    /// A set-point beyond a position limit (or not finite).
-    PositionViolation = 1,
-    /// A set-point that would need more than the velocity limit.
-    VelocityViolation = 2,
-    /// A set-point that would need more than the acceleration limit.
-    AccelerationViolation = 3,
-    /// The first set-point after a stop was not at the actual position.
-    Discontinuity = 4,
-    /// Set-points stopped arriving; the robot brakes.
-    SetpointTimeout = 5,
-    /// An RSI answer missed its cycle.
-    RsiLate = 6,
-    /// Too many late RSI answers in a row: RSI stopped the robot.
-    RsiTimeout = 7,
-    /// An axis left its position range while braking.
-    PositionLimit = 8,
-    /// The robot's independent check found a link, the gripper or the held parcel in
-    /// collision with the true scene (`value`: 0; `axis`: not axis specific).
-    Collision = 9,
-}
-
-impl RobotEventKind {
-    /// Decodes the wire value.
-    pub fn from_u32(v: u32) -> Option<Self> {
-        Some(match v {
-            1 => RobotEventKind::PositionViolation,
-            2 => RobotEventKind::VelocityViolation,
-            3 => RobotEventKind::AccelerationViolation,
-            4 => RobotEventKind::Discontinuity,
-            5 => RobotEventKind::SetpointTimeout,
-            6 => RobotEventKind::RsiLate,
-            7 => RobotEventKind::RsiTimeout,
-            8 => RobotEventKind::PositionLimit,
-            9 => RobotEventKind::Collision,
-            _ => return None,
-        })
+wire_enum! {
+    /// What a [`RobotEvent`] reports.
+    pub enum RobotEventKind {
+        /// A set-point beyond a position limit (or not finite).
+        PositionViolation = 1,
+        /// A set-point that would need more than the velocity limit.
+        VelocityViolation = 2,
+        /// A set-point that would need more than the acceleration limit.
+        AccelerationViolation = 3,
+        /// The first set-point after a stop was not at the actual position.
+        Discontinuity = 4,
+        /// Set-points stopped arriving; the robot brakes.
+        SetpointTimeout = 5,
+        /// An RSI answer missed its cycle.
+        RsiLate = 6,
+        /// Too many late RSI answers in a row: RSI stopped the robot.
+        RsiTimeout = 7,
+        /// An axis left its position range while braking.
+        PositionLimit = 8,
+        /// The robot's independent check found a link, the gripper or the held parcel in
+        /// collision with the true scene (`value`: 0; `axis`: not axis specific).
+        Collision = 9,
     }
 }
 
@@ -726,48 +710,29 @@ pub struct RobotEvent {
     pub value: f64,
 }
 
-/// Why the motion generator refused a path or a command.
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PathRejectReason {
-    /// The path has no waypoints.
-    Empty = 1,
-    /// More waypoints than the configured maximum.
-    TooManyWaypoints = 2,
-    /// `speed_scale` not in (0, 1].
-    SpeedScale = 3,
-    /// A waypoint that is not finite or outside the joint range.
-    Waypoint = 4,
-    /// No trajectory could be planned.
-    Plan = 5,
-    /// Written before the generator (re)started (a replayed old sample).
-    Stale = 6,
-    /// `mode` is not a [`PathMode`].
-    Mode = 7,
-    /// The generator is not following the robot yet (waiting for its actual state).
-    NotReady = 8,
-    /// `Resume` without a stopped path.
-    NothingToResume = 9,
-    /// A [`MotionCommand`] whose `kind` is unknown.
-    UnknownCommand = 10,
-}
-
-impl PathRejectReason {
-    /// Decodes the wire value.
-    pub fn from_u32(v: u32) -> Option<Self> {
-        Some(match v {
-            1 => PathRejectReason::Empty,
-            2 => PathRejectReason::TooManyWaypoints,
-            3 => PathRejectReason::SpeedScale,
-            4 => PathRejectReason::Waypoint,
-            5 => PathRejectReason::Plan,
-            6 => PathRejectReason::Stale,
-            7 => PathRejectReason::Mode,
-            8 => PathRejectReason::NotReady,
-            9 => PathRejectReason::NothingToResume,
-            10 => PathRejectReason::UnknownCommand,
-            _ => return None,
-        })
+wire_enum! {
+    /// Why the motion generator refused a path or a command.
+    pub enum PathRejectReason {
+        /// The path has no waypoints.
+        Empty = 1,
+        /// More waypoints than the configured maximum.
+        TooManyWaypoints = 2,
+        /// `speed_scale` not in (0, 1].
+        SpeedScale = 3,
+        /// A waypoint that is not finite or outside the joint range.
+        Waypoint = 4,
+        /// No trajectory could be planned.
+        Plan = 5,
+        /// Written before the generator (re)started (a replayed old sample).
+        Stale = 6,
+        /// `mode` is not a [`PathMode`].
+        Mode = 7,
+        /// The generator is not following the robot yet (waiting for its actual state).
+        NotReady = 8,
+        /// `Resume` without a stopped path.
+        NothingToResume = 9,
+        /// A [`MotionCommand`] whose `kind` is unknown.
+        UnknownCommand = 10,
     }
 }
 

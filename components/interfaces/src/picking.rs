@@ -29,35 +29,6 @@ use iceoryx2::prelude::*;
 
 use crate::{Joints, Pose};
 
-/// Declares a `#[repr(u32)]` wire enum with a checked decoder `from_u32`.
-macro_rules! wire_enum {
-    ($(#[$meta:meta])* pub enum $name:ident { $($(#[$vmeta:meta])* $variant:ident = $value:literal,)+ }) => {
-        $(#[$meta])*
-        #[repr(u32)]
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-        pub enum $name {
-            $($(#[$vmeta])* $variant = $value,)+
-        }
-
-        impl $name {
-            /// Decodes the wire value (`None` for an unknown one: data from outside).
-            pub fn from_u32(v: u32) -> Option<Self> {
-                match v {
-                    $($value => Some($name::$variant),)+
-                    _ => None,
-                }
-            }
-
-            /// The variant's name, for logs and reports.
-            pub fn as_str(self) -> &'static str {
-                match self {
-                    $($name::$variant => stringify!($variant),)+
-                }
-            }
-        }
-    };
-}
-
 wire_enum! {
     /// Which gripper a [`GraspCandidate`] is for.
     pub enum GraspKind {
