@@ -300,7 +300,7 @@ fn follow_cell(
         sup.supervise_once();
         if let Some(o) = observer.as_deref_mut() {
             o.poll();
-            if !quiet {
+            if !quiet && o.line_due() {
                 o.show(&sup.statuses());
             }
             if o.done_for().is_some_and(|d| d >= DONE_GRACE) {

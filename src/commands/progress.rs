@@ -139,17 +139,19 @@ impl CellObserver {
         self.job_done.or(self.failed_at).map(|t| t.elapsed())
     }
 
-    /// Prints a progress line: on a terminal rewritten in place twice a second, otherwise a
-    /// new line every 10 s.
-    pub fn show(&mut self, statuses: &BTreeMap<String, ComponentStatus>) {
+    /// Whether a progress line is due: on a terminal twice a second (rewritten in place),
+    /// otherwise every 10 s.
+    pub fn line_due(&self) -> bool {
         let every = if self.terminal {
             Duration::from_millis(500)
         } else {
             Duration::from_secs(10)
         };
-        if self.last_line.is_some_and(|t| t.elapsed() < every) {
-            return;
-        }
+        self.last_line.is_none_or(|t| t.elapsed() >= every)
+    }
+
+    /// Prints a progress line (call when [`line_due`](Self::line_due)).
+    pub fn show(&mut self, statuses: &BTreeMap<String, ComponentStatus>) {
         self.last_line = Some(Instant::now());
         let health = self
             .generator

@@ -145,12 +145,13 @@ impl CollisionMonitor {
 
     /// Takes a `SceneState` sample: the container's true pose, every parcel not held, and the
     /// held one as part of the robot. A sample whose version was applied already is skipped;
-    /// an invalid one is an error and the previous world stays.
+    /// an invalid one is an error and the previous world stays. Runs in the robot's cycle:
+    /// nothing here allocates once the world is sized, not even the error.
     pub fn apply_world(
         &mut self,
         header: &SceneStateHeader,
         parcels: &[ParcelPose],
-    ) -> Result<(), String> {
+    ) -> Result<(), &'static str> {
         if self.version == Some(header.version) {
             return Ok(());
         }
@@ -165,11 +166,11 @@ impl CollisionMonitor {
         &mut self,
         header: &SceneStateHeader,
         parcels: &[ParcelPose],
-    ) -> Result<(), String> {
+    ) -> Result<(), &'static str> {
         let container = pose(&header.container_pose).ok_or("container_pose is not finite")?;
         self.world
             .set_parcel_poses(parcels)
-            .map_err(|e| e.to_string())?;
+            .map_err(|_| "a parcel's pose or size is invalid")?;
         if container != *self.world.container_pose() {
             self.world.set_container_pose(&container);
         }

@@ -69,7 +69,7 @@ impl Component for SquareWave {
 
     fn update(&mut self, cx: &Context) -> Result<(), ComponentError> {
         self.seq += 1;
-        let high = (self.seq / self.config.half_period) % 2 == 0;
+        let high = (self.seq / self.config.half_period).is_multiple_of(2);
         self.out.write(Tick {
             seq: self.seq,
             stamp_ns: cx.now_ns,
