@@ -34,7 +34,9 @@ fn killed_generator_brakes_the_robot_and_motion_resumes_without_a_jump() {
     assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
     let killed_at = Instant::now();
     // the robot notices, brakes and comes to rest
-    let (_, braked) = observer.wait_for(Duration::from_secs(10), "robot at rest", |_, r| {
+    // (Any state since the kill: the rest before the restarted generator takes over can last
+    // a single cycle.)
+    let braked = observer.wait_for_state(Duration::from_secs(10), "robot at rest", |r| {
         r.faults & robot_faults::SETPOINT_TIMEOUT != 0 && r.velocity.iter().all(|v| *v == 0.0)
     });
     assert_eq!(braked.limit_violations, 0);

@@ -36,6 +36,9 @@ pub struct Recording {
 pub struct Observer {
     stop: Arc<AtomicBool>,
     latest: Arc<Mutex<(Option<JointSetpoint>, Option<RobotState>)>>,
+    /// Every robot state received so far (a state that held for one cycle is not missed when
+    /// the test thread polls late).
+    states: Arc<Mutex<Vec<RobotState>>>,
     handle: Option<JoinHandle<Result<Recording, String>>>,
 }
 
@@ -72,8 +75,9 @@ impl Observer {
     pub fn start(run_dir: &Path, generator: &str, robot: &str) -> Observer {
         let stop = Arc::new(AtomicBool::new(false));
         let latest = Arc::new(Mutex::new((None, None)));
+        let states = Arc::new(Mutex::new(Vec::new()));
         let info_path = RunInfo::path(run_dir);
-        let (stop2, latest2) = (stop.clone(), latest.clone());
+        let (stop2, latest2, states2) = (stop.clone(), latest.clone(), states.clone());
         let (generator, robot) = (generator.to_string(), robot.to_string());
         let handle = std::thread::spawn(move || -> Result<Recording, String> {
             let until = Instant::now() + Duration::from_secs(60);
@@ -108,6 +112,7 @@ impl Observer {
                 }
                 while let Ok(Some(s)) = st.receive() {
                     rec.states.push(*s.payload());
+                    states2.lock().unwrap().push(*s.payload());
                     latest2.lock().unwrap().1 = Some(*s.payload());
                 }
                 for sub in [&vi, &to] {
@@ -122,6 +127,7 @@ impl Observer {
         Observer {
             stop,
             latest,
+            states,
             handle: Some(handle),
         }
     }
@@ -129,6 +135,33 @@ impl Observer {
     /// The latest set-point and robot state seen.
     pub fn latest(&self) -> (Option<JointSetpoint>, Option<RobotState>) {
         *self.latest.lock().unwrap()
+    }
+
+    /// Waits until `pred` holds for any robot state received since the call (panics after
+    /// `timeout`); returns the first such state.
+    pub fn wait_for_state(
+        &self,
+        timeout: Duration,
+        what: &str,
+        pred: impl Fn(&RobotState) -> bool,
+    ) -> RobotState {
+        let end = Instant::now() + timeout;
+        let mut seen = self.states.lock().unwrap().len();
+        loop {
+            {
+                let states = self.states.lock().unwrap();
+                if let Some(s) = states[seen..].iter().find(|s| pred(s)) {
+                    return *s;
+                }
+                seen = states.len();
+            }
+            assert!(
+                Instant::now() < end,
+                "timed out waiting for {what}: {:?}",
+                self.latest()
+            );
+            std::thread::sleep(Duration::from_millis(2));
+        }
     }
 
     /// Waits until `pred` holds for the latest samples (panics after `timeout`).

@@ -278,7 +278,10 @@ pub struct PlanWaypoint {
     pub position: Joints,
     /// A [`PickSegment`] as `u32`.
     pub segment: u32,
-    /// 1 where the motion must come to rest (segment ends, the grasp), 0 to blend.
+    /// 1 where the motion comes to rest (from the previous waypoint on a straight joint-space
+    /// line if that was a stop too); 0 to pass blended: the planner checked the motion
+    /// generator's blended trajectory through this run of waypoints up to the stop that ends
+    /// it.
     pub stop: u32,
 }
 
@@ -312,6 +315,9 @@ pub struct PickPlanHeader {
     pub raw_length: f64,
     /// Joint-space path length after shortcutting, rad.
     pub length: f64,
+    /// The speed scale (share of the generator's limits) the plan's blended runs were
+    /// checked at: the plan must run at it.
+    pub speed_scale: f64,
 }
 
 impl Default for PickPlanHeader {
@@ -329,6 +335,7 @@ impl Default for PickPlanHeader {
             planning_s: 0.0,
             raw_length: 0.0,
             length: 0.0,
+            speed_scale: 1.0,
         }
     }
 }

@@ -30,6 +30,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
 
+use crate::execution::ExecutionConfig;
 use crate::pick::{PickParams, PickPlanner};
 use crate::rrt::RrtParams;
 
@@ -58,6 +59,8 @@ pub struct PlannerConfig {
     pub place_clearance: f64,
     /// Cartesian interpolation step of straight motions (m).
     pub cartesian_step: f64,
+    /// Spacing of the waypoints a straight motion is first tried blended with (m).
+    pub blend_spacing: f64,
     /// Largest joint change per Cartesian step before a straight motion is refused (rad).
     pub max_joint_jump: f64,
     /// How far the cup may press into the grasped surface (m).
@@ -99,6 +102,9 @@ pub struct PlannerConfig {
     /// Seed of the planner's random sampling (re-seeded per request with the request id, so
     /// a request's answer does not depend on what was planned before).
     pub seed: u64,
+    /// The motion generator the plans' blended runs are checked against (its cycle time and
+    /// limits) and the speed scale the plans run at ([`crate::execution`]).
+    pub execution: ExecutionConfig,
 }
 
 impl Default for PlannerConfig {
@@ -115,6 +121,7 @@ impl Default for PlannerConfig {
             above_drop: p.above_drop,
             place_clearance: p.place_clearance,
             cartesian_step: p.cartesian_step,
+            blend_spacing: p.blend_spacing,
             max_joint_jump: p.max_joint_jump,
             tip_clearance: p.tip_clearance,
             padding: p.padding,
@@ -135,14 +142,20 @@ impl Default for PlannerConfig {
             max_budget_s: 10.0,
             wait_s: 5.0,
             seed: 1,
+            execution: ExecutionConfig::default(),
         }
     }
 }
 
 impl PlannerConfig {
-    /// The planning parameters of this config.
-    pub fn params(&self) -> PickParams {
-        PickParams {
+    /// The planning parameters of this config (reads the execution model's limits files, if
+    /// any); the error names the field.
+    pub fn params(&self) -> Result<PickParams, ConfigError> {
+        let execution = self
+            .execution
+            .model()
+            .map_err(|(field, reason)| ConfigError::new(field, reason))?;
+        Ok(PickParams {
             approach_distance: self.approach_distance,
             lift_height: self.lift_height,
             lift_out: self.lift_out,
@@ -150,6 +163,7 @@ impl PlannerConfig {
             above_drop: self.above_drop,
             place_clearance: self.place_clearance,
             cartesian_step: self.cartesian_step,
+            blend_spacing: self.blend_spacing,
             max_joint_jump: self.max_joint_jump,
             tip_clearance: self.tip_clearance,
             padding: self.padding,
@@ -169,7 +183,8 @@ impl PlannerConfig {
             shortcut_attempts: self.shortcut_attempts,
             ik_attempts: self.ik_attempts,
             max_waypoints: self.max_waypoints,
-        }
+            execution,
+        })
     }
 
     /// Checks every value; errors name the field.
@@ -197,6 +212,7 @@ impl PlannerConfig {
         if self.cell.is_empty() {
             return Err(ConfigError::new("cell", "a cell file is required"));
         }
+        self.params()?;
         self.gripper
             .build("gripper")
             .map_err(|e| ConfigError::new("gripper", e.to_string()))?;
@@ -207,6 +223,7 @@ impl PlannerConfig {
         non_negative("above_drop", self.above_drop)?;
         non_negative("place_clearance", self.place_clearance)?;
         positive("cartesian_step", self.cartesian_step)?;
+        positive("blend_spacing", self.blend_spacing)?;
         positive("max_joint_jump", self.max_joint_jump)?;
         non_negative("tip_clearance", self.tip_clearance)?;
         non_negative("padding", self.padding)?;
@@ -381,6 +398,12 @@ impl RequestHandler {
             .plan(&req.start, &candidates, deadline, &mut rng)
         {
             Ok(plan) => {
+                tracing::info!(
+                    request = req.request_id,
+                    "{} of {} runs blended, the others stop at each waypoint",
+                    plan.blended_runs.0,
+                    plan.blended_runs.1
+                );
                 let h = PickPlanHeader {
                     grasp: plan.grasp,
                     rank: plan.rank as u32,
@@ -388,6 +411,7 @@ impl RequestHandler {
                     planning_s: plan.planning_s,
                     raw_length: plan.raw_length,
                     length: plan.length,
+                    speed_scale: plan.speed_scale,
                     ..base
                 };
                 answer(PlanStatus::Ok, h, plan.waypoints)
@@ -454,12 +478,16 @@ impl Component for PlannerComponent {
             .gripper
             .build("gripper")
             .map_err(|e| ComponentError::new(e.to_string()))?;
+        let params = self
+            .config
+            .params()
+            .map_err(|e| ComponentError::new(format!("{}: {}", e.field, e.message)))?;
         let planner = if self.config.robot.is_empty() {
-            PickPlanner::for_cell(&desc, tool, self.config.params())
+            PickPlanner::for_cell(&desc, tool, params)
         } else {
             let model = kiste_robot_model::RobotModel::load(&self.config.robot)
                 .map_err(|e| ComponentError::new(format!("robot: {e}")))?;
-            PickPlanner::for_cell_with_model(&desc, model, tool, self.config.params())
+            PickPlanner::for_cell_with_model(&desc, model, tool, params)
         }
         .map_err(|e| ComponentError::new(format!("planner: {e}")))?;
         if !planner.within_limits(&self.config.scan_pose) {

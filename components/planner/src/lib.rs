@@ -12,6 +12,8 @@
 //!   (snapshot applied with [`PickPlanner::set_snapshot`]), candidates in rank order.
 //! - [`component`]: the `planner` component ([`PlannerComponent`], config [`PlannerConfig`])
 //!   and its port-free logic [`component::RequestHandler`].
+//! - [`execution`]: runs the motion generator's own path follower over a plan's free runs, so
+//!   only runs whose blended trajectory is free are blended (the rest stop at each waypoint).
 //! - [`mod@bench`]: the reference-cell benchmark behind `kiste bench planner`.
 //!
 //! ```
@@ -44,6 +46,7 @@
 
 pub mod bench;
 pub mod component;
+pub mod execution;
 pub mod path;
 pub mod pick;
 pub mod rrt;

@@ -25,6 +25,7 @@ use kiste_robot_model::{Joints, RobotModel};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 
+use crate::execution::ExecutionModel;
 use crate::path::{path_length, shortcut};
 use crate::rrt::{RrtError, RrtParams, rrt_connect};
 use crate::space::{Bounds, StateValidity, max_abs_diff};
@@ -47,6 +48,9 @@ pub struct PickParams {
     pub place_clearance: f64,
     /// Cartesian interpolation step of the straight motions (m).
     pub cartesian_step: f64,
+    /// Spacing of the waypoints a straight motion is first tried blended with (m; at most
+    /// every `cartesian_step`): dense waypoints make the generator crawl.
+    pub blend_spacing: f64,
     /// Largest single-joint change between two Cartesian steps (rad): more means the IK
     /// branch flipped or a singularity is near, and the straight motion is refused.
     pub max_joint_jump: f64,
@@ -88,6 +92,10 @@ pub struct PickParams {
     pub ik_attempts: usize,
     /// Most waypoints of a whole pick.
     pub max_waypoints: usize,
+    /// The motion generator the plan's runs are checked against: a run between two stops
+    /// is blended only if the generator's blended trajectory through it is free
+    /// ([`crate::execution`]).
+    pub execution: ExecutionModel,
 }
 
 impl Default for PickParams {
@@ -100,6 +108,7 @@ impl Default for PickParams {
             above_drop: 0.3,
             place_clearance: 0.03,
             cartesian_step: 0.03,
+            blend_spacing: 0.15,
             max_joint_jump: 0.2,
             tip_clearance: 0.01,
             padding: 0.01,
@@ -118,6 +127,7 @@ impl Default for PickParams {
             shortcut_attempts: 150,
             ik_attempts: 4,
             max_waypoints: 256,
+            execution: ExecutionModel::default(),
         }
     }
 }
@@ -178,6 +188,10 @@ pub struct PickPlan {
     /// `true` if the transfer was checked without the grasped boxes too (the lifted parcel
     /// was not clear of them).
     pub transfer_cleared: bool,
+    /// The speed scale the blended runs were checked at: the plan must run at it.
+    pub speed_scale: f64,
+    /// Runs between two stops whose blended trajectory was free (blended), and all runs.
+    pub blended_runs: (usize, usize),
 }
 
 /// No pick for any candidate.
@@ -233,6 +247,18 @@ impl StateValidity for Checker<'_> {
 }
 
 /// A check with `held` at the cup in `world`, primitives grown by `padding`.
+/// Free only where both are.
+struct Both<'a, A: StateValidity, B: StateValidity>(&'a A, &'a B);
+
+impl<A: StateValidity, B: StateValidity> StateValidity for Both<'_, A, B> {
+    fn is_free(&self, q: &Joints) -> bool {
+        self.0.is_free(q) && self.1.is_free(q)
+    }
+    fn motion_free(&self, a: &Joints, b: &Joints, max_step: f64) -> bool {
+        self.0.motion_free(a, b, max_step) && self.1.motion_free(a, b, max_step)
+    }
+}
+
 fn carrying_checker<'a>(
     robot: &'a RobotCollider,
     world: &'a CollisionWorld,
@@ -1123,54 +1149,77 @@ impl PickPlanner {
             + straight_len(&q_above, &down_line)
             + straight_len(&q_place, &up_line);
 
-        // Assemble: each segment starts at its first configuration; stops at the ends of the
-        // straight motions and of every segment.
+        // Assemble: each segment starts at its first configuration. Every run between two
+        // stops (a free-space path, a straight motion) is blended if the generator's blended
+        // trajectory through it is free, checked as in its own part of the plan; otherwise
+        // the robot stops at each of its waypoints (straight joint-space lines).
+        let lift_validity = Both(&holding, &holding_static);
+        let runs: [(PickSegment, Joints, &[Joints], &dyn StateValidity); 7] = [
+            (PickSegment::Approach, a[0], &a, approach_checker),
+            (PickSegment::Approach, q_pre, &approach_line, &touching),
+            (PickSegment::Transfer, q_grasp, &lift_line, &lift_validity),
+            (PickSegment::Transfer, q_lifted, &t[1..], transfer_checker),
+            (PickSegment::Transfer, q_above, &down_line, &placing),
+            (PickSegment::Retreat, q_place, &up_line, &empty_after),
+            (PickSegment::Retreat, q_up, &r[1..], &empty_after),
+        ];
         let mut wps: Vec<PlanWaypoint> = Vec::new();
-        let mut push = |q: &Joints, seg: PickSegment, stop: bool| {
-            wps.push(PlanWaypoint {
-                position: *q,
-                segment: seg as u32,
-                stop: stop as u32,
-            })
-        };
-        let ap = PickSegment::Approach;
-        let n_a = a.len();
-        for (i, q) in a.iter().enumerate() {
-            push(q, ap, i + 1 == n_a);
-        }
-        let n = approach_line.len();
-        for (i, q) in approach_line.iter().enumerate() {
-            push(q, ap, i + 1 == n);
-        }
-        let tr = PickSegment::Transfer;
-        push(&q_grasp, tr, true);
-        let n = lift_line.len();
-        for (i, q) in lift_line.iter().enumerate() {
-            push(q, tr, i + 1 == n);
-        }
-        let n_t = t.len();
-        for (i, q) in t.iter().enumerate().skip(1) {
-            push(q, tr, i + 1 == n_t);
-        }
-        let n = down_line.len();
-        for (i, q) in down_line.iter().enumerate() {
-            push(q, tr, i + 1 == n);
-        }
-        let re = PickSegment::Retreat;
-        push(&q_place, re, true);
-        let n = up_line.len();
-        for (i, q) in up_line.iter().enumerate() {
-            push(q, re, i + 1 == n);
-        }
-        let n_r = r.len();
-        for (i, q) in r.iter().enumerate().skip(1) {
-            push(q, re, i + 1 == n_r);
+        let mut blended = 0;
+        for (k, (seg, from, run, validity)) in runs.into_iter().enumerate() {
+            // The grasp and the place pose open their segments as a stop where the robot is.
+            if k == 2 || k == 5 {
+                wps.push(PlanWaypoint {
+                    position: from,
+                    segment: seg as u32,
+                    stop: 1,
+                });
+            }
+            // A straight motion's waypoints are `cartesian_step` apart: blended through all
+            // of them the generator must be able to stop within each short step, so it
+            // crawls. Every `thin`-th of them (and the last) is tried first.
+            let straight = !matches!(k, 0 | 3 | 6);
+            let thin = if straight {
+                (p.blend_spacing / p.cartesian_step).floor().max(1.0) as usize
+            } else {
+                1
+            };
+            let thinned: Vec<Joints> = run
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| (i + 1) % thin == 0 || i + 1 == run.len())
+                .map(|(_, q)| *q)
+                .collect();
+            let free = |wps: &[Joints]| {
+                p.execution
+                    .blend_free(validity, &from, wps, p.rrt.check_step)
+                    .unwrap_or(false)
+            };
+            // (A run of one waypoint is a straight joint-space move: the sequencer sends it
+            // stopping, and it was checked as such where it was planned.)
+            let (chosen, blend): (&[Joints], bool) = if run.len() < 2 {
+                (run, false)
+            } else if thin > 1 && thinned.len() >= 2 && free(&thinned) {
+                (&thinned, true)
+            } else if free(run) {
+                (run, true)
+            } else {
+                (run, false)
+            };
+            blended += usize::from(blend);
+            for (i, q) in chosen.iter().enumerate() {
+                wps.push(PlanWaypoint {
+                    position: *q,
+                    segment: seg as u32,
+                    stop: u32::from(!blend || i + 1 == chosen.len()),
+                });
+            }
         }
         if wps.len() > p.max_waypoints {
             return Err(CandidateFailure::TooManyWaypoints(wps.len()));
         }
-        // The whole joint path once more against the static cell (the exactly known walls
-        // and rims), empty gripper, at the check step: a last guard on the assembly.
+        // The straight joint-space moves (from a stop to a stop) once more against the static
+        // cell (the exactly known walls and rims), empty gripper, at the check step: a last
+        // guard on the assembly. (A blended run was checked as the generator runs it.)
         let bare = Checker {
             robot: &self.robot,
             world: &static_world,
@@ -1180,6 +1229,9 @@ impl PickPlanner {
             },
         };
         for (i, w) in wps.windows(2).enumerate() {
+            if w[0].stop == 0 || w[1].stop == 0 {
+                continue;
+            }
             if !bare.motion_free(&w[0].position, &w[1].position, p.rrt.check_step) {
                 tracing::error!(
                     candidate = c.id,
@@ -1211,6 +1263,8 @@ impl PickPlanner {
             lift_query: holding.query,
             transfer_query: placing.query,
             transfer_cleared,
+            speed_scale: p.execution.speed_scale(),
+            blended_runs: (blended, 7),
         })
     }
 }

@@ -115,7 +115,7 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
             "over the table: {tx} {ty}"
         );
         assert!(place.translation.z > 0.75);
-        // Every edge is free for the robot with its gripper (the straight approach with the
+        // Every motion is free for the robot with its gripper (the straight approach with the
         // cup on the surface excepted: checked with the grasp zone), the transfer also with
         // the held parcel.
         // The final approach and the lift were checked without the grasped parcel's own
@@ -144,21 +144,42 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
             planner.world()
         };
         let after = Query::default();
-        // The lift: from the grasp to the first stop of the transfer.
+        // The lift: from the grasp until the TCP is `lift_height` above it.
         let lift_end = (approach_end + 2..wps.len())
-            .find(|&i| wps[i].stop == 1)
+            .find(|&i| {
+                robot.tcp(&wps[i].position).translation.z
+                    >= g.translation.z + planner.params().lift_height - 1e-6
+            })
             .unwrap();
         let step = planner.params().rrt.check_step;
-        let pre_index = (0..approach_end).rev().find(|&i| wps[i].stop == 1).unwrap();
+        // The straight approach: the waypoints before the grasp with the TCP on its axis.
+        let on_axis = |q: &[f64; 6]| {
+            let p = g.inverse() * robot.tcp(q);
+            p.translation.x.hypot(p.translation.y) < 1e-6
+        };
+        let pre_index = (0..approach_end)
+            .rev()
+            .take_while(|&i| on_axis(&wps[i].position))
+            .last()
+            .unwrap();
+        assert_eq!(
+            wps[pre_index].stop, 1,
+            "the approach stops at the pre-grasp"
+        );
+        let part = |i: usize| match seg[i + 1] {
+            0 if i >= pre_index => (&cleared, &touching),
+            0 => (planner.world(), &approach_q),
+            1 if i < lift_end => (&lift_world, &holding),
+            1 => (transfer_world, &transfer_q),
+            _ => (planner.world(), &after),
+        };
+        // Straight joint-space moves (stop to stop) are checked as lines; blended runs below.
         for i in 0..wps.len() - 1 {
+            if wps[i].stop == 0 || wps[i + 1].stop == 0 {
+                continue;
+            }
             let (a, b) = (&wps[i].position, &wps[i + 1].position);
-            let (w, q) = match seg[i + 1] {
-                0 if i >= pre_index => (&cleared, &touching),
-                0 => (planner.world(), &approach_q),
-                1 if i < lift_end => (&lift_world, &holding),
-                1 => (transfer_world, &transfer_q),
-                _ => (planner.world(), &after),
-            };
+            let (w, q) = part(i);
             assert!(
                 robot.segment_free(w, a, b, step, q).unwrap(),
                 "edge {i} ({:?}) collides: {:?}",
@@ -169,6 +190,54 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
                     .map(|(t, c)| (t, robot.describe(w, &c)))
             );
         }
+        // Every blended run (waypoints with stop 0 up to the stop that ends it), as the
+        // motion generator's own follower runs it from rest at the waypoint before, is free
+        // with the query of its part: the robot's real motion, not only the polyline.
+        // (A run at the very start begins at the robot's own position, its first waypoint.)
+        let mut blended = 0;
+        let mut i = 0;
+        while i + 1 < wps.len() {
+            let first = if i == 0 && wps[0].stop == 0 { 0 } else { i + 1 };
+            if wps[first].stop == 1 {
+                i += 1;
+                continue;
+            }
+            let end = (first..wps.len()).find(|&k| wps[k].stop == 1).unwrap();
+            let run: Vec<[f64; 6]> = wps[first..=end].iter().map(|w| w.position).collect();
+            let config = kiste_motion_generator::config::GeneratorConfig {
+                cycle_time: 0.012,
+                max_waypoints: run.len(),
+                limits: kiste_motion_generator::limits::JointLimits::kr150(),
+            };
+            let at_rest = kiste_motion_generator::state::JointState::at_rest(wps[i].position);
+            let mut f =
+                kiste_motion_generator::follower::PathFollower::new(&config, &at_rest).unwrap();
+            f.set_path(&kiste_motion_generator::follower::Path {
+                id: 1,
+                waypoints: &run,
+                speed_scale: plan.speed_scale,
+                mode: kiste_motion_generator::follower::PathMode::Blend,
+            })
+            .unwrap();
+            let (w, q) = part(end - 1);
+            let mut last = wps[i].position;
+            loop {
+                let sp = *f.update();
+                assert!(
+                    robot.segment_free(w, &last, &sp.position, step, q).unwrap(),
+                    "blended run {i}..{end} ({:?}) collides",
+                    seg[end]
+                );
+                last = sp.position;
+                if sp.state == kiste_motion_generator::follower::MotionState::Done {
+                    break;
+                }
+            }
+            assert!(max_abs_diff(&last, &wps[end].position) < 1e-9);
+            blended += 1;
+            i = end;
+        }
+        assert_eq!(blended, plan.blended_runs.0);
         // Straight parts are straight in Cartesian space: the approach's TCP stays on the
         // grasp's z axis.
         for w in &wps[pre_index..=approach_end] {

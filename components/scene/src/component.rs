@@ -411,10 +411,12 @@ pub struct Seal {
 }
 
 impl GripperModel {
-    /// The parcel whose top face (the face whose outward normal points most upward) the cup
-    /// at `tcp` seals on: cup axis within the seal angle of the face's inward normal, disc
-    /// centre within `seal_distance` of the face plane, the whole disc inside the face.
-    /// Attached parcels are ignored; of several candidates the one with the smallest gap wins.
+    /// The parcel whose face the cup at `tcp` seals on: of each parcel's six faces the one
+    /// facing the cup most directly, if the cup axis is within the seal angle of its inward
+    /// normal, the disc centre within `seal_distance` of its plane and the whole disc inside
+    /// it. Any face seals, not only the one facing up: a tilted parcel's side face, seen and
+    /// approached along its normal, holds as well as a real cup holds on it. Attached parcels
+    /// are ignored; of several candidates the one with the smallest gap wins.
     pub fn find_seal(&self, scene: &Scene, tcp: &Isometry3<f64>) -> Option<Seal> {
         let axis = tcp.rotation * Vector3::z();
         let centre = Point3::from(tcp.translation.vector);
@@ -424,14 +426,11 @@ impl GripperModel {
                 continue;
             };
             let r = p.pose.rotation.to_rotation_matrix();
-            // The face whose outward normal points most upward.
+            // The face whose outward normal points most against the cup's axis.
+            let facing = |k: usize, sign: f64| -sign * r.matrix().column(k).dot(&axis);
             let (k, sign) = (0..3)
                 .flat_map(|k| [(k, 1.0), (k, -1.0)])
-                .max_by(|a, b| {
-                    let za = a.1 * r.matrix()[(2, a.0)];
-                    let zb = b.1 * r.matrix()[(2, b.0)];
-                    za.total_cmp(&zb)
-                })
+                .max_by(|a, b| facing(a.0, a.1).total_cmp(&facing(b.0, b.1)))
                 .unwrap_or((2, 1.0));
             let normal = r.matrix().column(k) * sign;
             if axis.dot(&-normal) < self.cos_seal_angle {
@@ -453,6 +452,83 @@ impl GripperModel {
             }
         }
         best
+    }
+
+    /// Why the cup at `tcp` seals on no parcel, for the parcel whose surface is nearest to the
+    /// cup's centre: the angle to its most directly facing face, the gap to that face and how
+    /// far the disc reaches over the face's edges. `None` if there is no free parcel.
+    ///
+    /// ```
+    /// use kiste_scene::component::GripperModel;
+    /// use kiste_scene::{CellDescription, Contents, Scene};
+    /// use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+    ///
+    /// let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/cells/reference-cell.ron");
+    /// let mut desc = CellDescription::load(path.as_ref())?;
+    /// desc.contents = Contents::Parcels(Vec::new());
+    /// let mut scene = Scene::load(&desc)?;
+    /// scene.add_parcel(Vector3::new(0.4, 0.3, 0.2), 5.0, Isometry3::translation(2.0, 0.0, 0.12))?;
+    /// // The cup pointing down, 5 mm in from the parcel's +x edge: the disc overhangs by 25 mm.
+    /// let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    /// let tcp = Isometry3::from_parts(Vector3::new(2.195, 0.0, 0.22).into(), down);
+    /// let g = GripperModel::default();
+    /// assert!(g.find_seal(&scene, &tcp).is_none());
+    /// assert!(g.explain_no_seal(&scene, &tcp).unwrap().contains("over the edge by 25.0 mm"));
+    /// # Ok::<(), kiste_scene::SceneError>(())
+    /// ```
+    pub fn explain_no_seal(&self, scene: &Scene, tcp: &Isometry3<f64>) -> Option<String> {
+        let axis = tcp.rotation * Vector3::z();
+        let centre = Point3::from(tcp.translation.vector);
+        let mut nearest: Option<(f64, String)> = None;
+        for p in scene.parcels().iter().filter(|p| !p.is_attached()) {
+            let Solid::Cuboid { half_extents: h } = p.solid() else {
+                continue;
+            };
+            let local = p.pose.inverse_transform_point(&centre);
+            let outside = Vector3::from_fn(|i, _| (local[i].abs() - h[i]).max(0.0)).norm();
+            if nearest.as_ref().is_some_and(|(d, _)| *d <= outside) {
+                continue;
+            }
+            let r = p.pose.rotation.to_rotation_matrix();
+            let facing = |k: usize, sign: f64| -sign * r.matrix().column(k).dot(&axis);
+            let (k, sign) = (0..3)
+                .flat_map(|k| [(k, 1.0), (k, -1.0)])
+                .max_by(|a, b| facing(a.0, a.1).total_cmp(&facing(b.0, b.1)))
+                .unwrap_or((2, 1.0));
+            let angle = facing(k, sign).clamp(-1.0, 1.0).acos();
+            let gap = sign * local[k] - h[k];
+            let over: Vec<String> = (0..3)
+                .filter(|&i| i != k)
+                .map(|i| local[i].abs() - (h[i] - self.cup_radius))
+                .filter(|o| *o > 0.0)
+                .map(|o| format!("{:.1} mm", o * 1e3))
+                .collect();
+            let face = format!(
+                "{}{}",
+                if sign > 0.0 { '+' } else { '-' },
+                ['x', 'y', 'z'][k]
+            );
+            let text = format!(
+                "parcel {} (face {face}, {:.0}x{:.0} mm, its up axis {:.0}° from vertical): \
+                 cup {:.1}° off the face normal (max {:.1}°), gap {:.1} mm (max {:.1}), \
+                 disc over the edge by {}",
+                p.id.0,
+                2e3 * h[(k + 1) % 3],
+                2e3 * h[(k + 2) % 3],
+                r.matrix()[(2, 2)].clamp(-1.0, 1.0).acos().to_degrees(),
+                angle.to_degrees(),
+                self.cos_seal_angle.acos().to_degrees(),
+                gap * 1e3,
+                self.seal_distance * 1e3,
+                if over.is_empty() {
+                    "nothing".to_owned()
+                } else {
+                    over.join(" / ")
+                }
+            );
+            nearest = Some((outside, text));
+        }
+        nearest.map(|(_, t)| t)
     }
 }
 
@@ -505,6 +581,8 @@ pub struct SimWorld {
     version: u64,
     held: Option<Held>,
     tcp: Option<Isometry3<f64>>,
+    /// The vacuum has been on without a seal since this pose (reported when it goes off).
+    unsealed_vacuum: Option<Isometry3<f64>>,
 }
 
 impl SimWorld {
@@ -518,6 +596,7 @@ impl SimWorld {
             version: 1,
             held: None,
             tcp: None,
+            unsealed_vacuum: None,
         }
     }
 
@@ -595,6 +674,21 @@ impl SimWorld {
             None => {
                 let seal = self.gripper.find_seal(&self.scene, tcp);
                 step.sealed_on = seal.map(|s| s.parcel);
+                // A vacuum switched on and off again without ever sealing is a failed grip:
+                // say why, against the true parcel, where it was switched off.
+                if vacuum_on && seal.is_none() {
+                    self.unsealed_vacuum = Some(*tcp);
+                } else if seal.is_some() || !vacuum_on {
+                    if let (false, Some(_)) = (vacuum_on, self.unsealed_vacuum) {
+                        tracing::info!(
+                            "vacuum off without a seal: {}",
+                            self.gripper
+                                .explain_no_seal(&self.scene, tcp)
+                                .unwrap_or_else(|| "no parcel".into())
+                        );
+                    }
+                    self.unsealed_vacuum = None;
+                }
                 if let (Some(seal), true) = (seal, vacuum) {
                     self.scene.attach(seal.parcel, tcp)?;
                     let grasp_at = self
@@ -1158,6 +1252,38 @@ mod tests {
         let seal = g.find_seal(&scene, &down_at(2.0, 0.0, 0.32)).unwrap();
         assert_eq!(seal.parcel, id);
         assert!(seal.gap.abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_tilted_parcel_seals_on_a_side_face_approached_along_its_normal() {
+        let mut scene = empty_cell();
+        // Tilted by 50° about x: the top face (local +z) leans 50° from up, the side face
+        // local -y leans 40°. A cup along the top face's normal seals on the top face, one
+        // along the side face's normal on the side face; one pointing straight down on neither.
+        let tilt = 50f64.to_radians();
+        let rotation = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt);
+        let pose = Isometry3::from_parts(Translation3::new(2.0, 0.0, 0.4), rotation);
+        let half = Vector3::new(0.2, 0.15, 0.1);
+        let id = scene.add_parcel(half * 2.0, 5.0, pose).unwrap();
+        let g = GripperModel::default();
+        // Cup pointing along -normal, centred on the face.
+        let cup_on = |normal: Vector3<f64>, depth: f64| {
+            let n = rotation * normal;
+            let centre = pose.translation.vector + n * depth;
+            let down = UnitQuaternion::rotation_between(&Vector3::z(), &-n).unwrap();
+            Isometry3::from_parts(Translation3::from(centre), down)
+        };
+        let top = g.find_seal(&scene, &cup_on(Vector3::z(), half.z)).unwrap();
+        assert_eq!(top.parcel, id);
+        assert!(top.gap.abs() < 1e-9, "{}", top.gap);
+        let side = g.find_seal(&scene, &cup_on(-Vector3::y(), half.y)).unwrap();
+        assert_eq!(side.parcel, id);
+        assert!(side.gap.abs() < 1e-9, "{}", side.gap);
+        let above = pose.translation.vector + Vector3::new(0.0, 0.0, 0.25);
+        assert!(
+            g.find_seal(&scene, &down_at(above.x, above.y, above.z))
+                .is_none()
+        );
     }
 
     #[test]

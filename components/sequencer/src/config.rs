@@ -14,7 +14,8 @@ pub struct SequencerConfig {
     pub scan_pose: [f64; 6],
     /// Largest joint difference (rad) at which the robot counts as at the scan pose.
     pub scan_pose_tolerance: f64,
-    /// Speed scale of every path sent to the motion generator, (0, 1].
+    /// Speed scale of the paths to the scan pose, (0, 1]; a plan's paths run at the speed
+    /// scale the planner checked them at (its header's).
     pub speed_scale: f64,
     /// Failed attempts in a row after which the operator's help is requested.
     pub max_failures: u32,
@@ -49,13 +50,6 @@ pub struct SequencerConfig {
     /// Longest path the motion generator takes (its `max_waypoints`); longer pieces of a
     /// plan are sent as several paths.
     pub max_path_waypoints: usize,
-    /// A path is sent in `Blend` mode only if no joint moves more than this between two of
-    /// its waypoints (the robot's position counted as the first), rad; otherwise
-    /// `StopAtEach`. Blending runs time-synchronised segments whose joint-space curve leaves
-    /// the straight lines the planner checked, by a share of each segment: on the dense
-    /// waypoints of a straight Cartesian motion that is millimetres, on a long free-space
-    /// segment decimetres at the lance's tip. 0 = never blend.
-    pub blend_max_step: f64,
 }
 
 impl Default for SequencerConfig {
@@ -78,7 +72,6 @@ impl Default for SequencerConfig {
             max_resends: 3,
             fatal_faults: vec![FaultBit::Collision, FaultBit::RsiTimeout],
             max_path_waypoints: 64,
-            blend_max_step: 0.1,
         }
     }
 }
@@ -217,12 +210,6 @@ impl SequencerConfig {
             ));
         }
         positive("resend_after", self.resend_after)?;
-        if !self.blend_max_step.is_finite() || self.blend_max_step < 0.0 {
-            return Err(ConfigError::new(
-                "blend_max_step",
-                format!("{} must be finite and >= 0", self.blend_max_step),
-            ));
-        }
         if !(1..=100_000).contains(&self.max_path_waypoints) {
             return Err(ConfigError::new(
                 "max_path_waypoints",

@@ -118,11 +118,16 @@ pub enum Motion {
 #[derive(Debug, Clone)]
 struct PathRun {
     motion: Motion,
-    /// The motion split at its stop waypoints; each piece is one path.
-    pieces: Vec<Vec<Joints>>,
+    /// The motion as the paths the generator runs, one after the other.
+    pieces: Vec<Piece>,
     piece: usize,
+    /// The speed scale of its paths.
+    speed_scale: f64,
     /// The waypoints of the path out (the piece, or its rest after a resend).
     sent: Vec<Joints>,
+    /// How the path out runs them (a resend from where the robot stopped never blends: the
+    /// planner checked the blended trajectory from the piece's start only).
+    mode: PathMode,
     id: u64,
     sent_ns: u64,
     seen: bool,
@@ -196,20 +201,66 @@ struct Segments {
     retreat: Vec<PlanWaypoint>,
 }
 
-/// Splits a segment at its interior stop waypoints (each piece ends at rest) and into
-/// pieces of at most `max` waypoints.
-fn pieces(wps: &[PlanWaypoint], max: usize) -> Vec<Vec<Joints>> {
+/// One path of a motion: waypoints and how the generator runs them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Piece {
+    /// `Blend` for a run the planner checked blended, else `StopAtEach`.
+    pub mode: PathMode,
+    /// The waypoints; the last one is reached at rest.
+    pub waypoints: Vec<Joints>,
+}
+
+/// Splits plan waypoints into the paths the generator runs. A run of blend waypoints
+/// (`stop` 0) with the stop that ends it is one `Blend` path: the planner checked the
+/// generator's blended trajectory through exactly these waypoints, from rest at the one
+/// before. Consecutive stop waypoints form `StopAtEach` paths: straight joint-space lines
+/// from rest to rest. A path holds at most `max` waypoints; a blend run longer than that, or
+/// one without its closing stop, runs stopping at each waypoint (cut short, the blend would
+/// not be the one checked).
+///
+/// ```
+/// use kiste_interfaces::PathMode;
+/// use kiste_interfaces::picking::PlanWaypoint;
+/// use kiste_sequencer::machine::pieces;
+///
+/// let w = |x: f64, stop: u32| PlanWaypoint { position: [x, 0.0, 0.0, 0.0, 0.0, 0.0], segment: 0, stop };
+/// let p = pieces(&[w(0.0, 1), w(1.0, 1), w(2.0, 0), w(3.0, 0), w(4.0, 1), w(5.0, 1)], 64);
+/// let modes: Vec<_> = p.iter().map(|p| (p.mode, p.waypoints.len())).collect();
+/// assert_eq!(modes, [(PathMode::StopAtEach, 2), (PathMode::Blend, 3), (PathMode::StopAtEach, 1)]);
+/// ```
+pub fn pieces(wps: &[PlanWaypoint], max: usize) -> Vec<Piece> {
+    let max = max.max(1);
     let mut out = Vec::new();
-    let mut cur = Vec::new();
-    for (i, w) in wps.iter().enumerate() {
-        cur.push(w.position);
-        if (w.stop != 0 || cur.len() >= max.max(1)) && i + 1 < wps.len() {
-            out.push(std::mem::take(&mut cur));
+    let mut stops: Vec<Joints> = Vec::new();
+    let mut blend: Vec<Joints> = Vec::new();
+    let stopping = |run: &[Joints], out: &mut Vec<Piece>| {
+        out.extend(run.chunks(max).map(|c| Piece {
+            mode: PathMode::StopAtEach,
+            waypoints: c.to_vec(),
+        }));
+    };
+    for w in wps {
+        if w.stop == 0 {
+            stopping(&stops, &mut out);
+            stops.clear();
+            blend.push(w.position);
+        } else if blend.is_empty() {
+            stops.push(w.position);
+        } else {
+            blend.push(w.position);
+            if blend.len() <= max {
+                out.push(Piece {
+                    mode: PathMode::Blend,
+                    waypoints: std::mem::take(&mut blend),
+                });
+            } else {
+                stopping(&blend, &mut out);
+                blend.clear();
+            }
         }
     }
-    if !cur.is_empty() {
-        out.push(cur);
-    }
+    stopping(&stops, &mut out);
+    stopping(&blend, &mut out);
     out
 }
 
@@ -273,6 +324,8 @@ pub struct Sequencer {
     plan: Option<(PickPlanHeader, Vec<PlanWaypoint>)>,
     operator: Option<GraspCandidate>,
     segments: Segments,
+    /// The speed scale of the plan being executed (its header's).
+    plan_speed_scale: f64,
     attempt: Option<Attempt>,
     last_failure: PickFailure,
     vacuum_on_ns: u64,
@@ -300,6 +353,7 @@ impl Sequencer {
             plan: None,
             operator: None,
             segments: Segments::default(),
+            plan_speed_scale: 1.0,
             attempt: None,
             last_failure: PickFailure::None,
             vacuum_on_ns: 0,
@@ -439,12 +493,8 @@ impl Sequencer {
         run.waypoint = 0;
         let header = PathHeader {
             path_id: run.id,
-            speed_scale: self.config.speed_scale,
-            mode: path_mode(
-                self.robot.map(|r| r.position).as_ref(),
-                &run.sent,
-                self.config.blend_max_step,
-            ) as u32,
+            speed_scale: run.speed_scale,
+            mode: run.mode as u32,
             reserved: 0,
         };
         let wps = run
@@ -455,10 +505,17 @@ impl Sequencer {
         self.out.path = Some((header, wps));
     }
 
-    fn start_motion(&mut self, motion: Motion, pieces: Vec<Vec<Joints>>, now: u64) {
+    fn start_motion(&mut self, motion: Motion, pieces: Vec<Piece>, now: u64) {
+        let first = pieces.first();
         let mut run = PathRun {
             motion,
-            sent: pieces.first().cloned().unwrap_or_default(),
+            sent: first.map(|p| p.waypoints.clone()).unwrap_or_default(),
+            mode: first.map_or(PathMode::StopAtEach, |p| p.mode),
+            speed_scale: if motion == Motion::ToScan {
+                self.config.speed_scale
+            } else {
+                self.plan_speed_scale
+            },
             pieces,
             piece: 0,
             id: 0,
@@ -478,7 +535,11 @@ impl Sequencer {
             let until_ns = now + (self.config.settle_time * 1e9) as u64;
             self.set_phase(Phase::Settling { until_ns }, now);
         } else {
-            self.start_motion(Motion::ToScan, vec![vec![self.config.scan_pose]], now);
+            let to_scan = Piece {
+                mode: PathMode::StopAtEach,
+                waypoints: vec![self.config.scan_pose],
+            };
+            self.start_motion(Motion::ToScan, vec![to_scan], now);
         }
     }
 
@@ -754,8 +815,14 @@ impl Sequencer {
                     self.out.vacuum = Some(VacuumCommand { on: 0 });
                     self.fail(PickFailure::NoVacuum, now);
                     // Back out along the approach, in reverse, to where it started.
-                    let mut back: Vec<PlanWaypoint> =
-                        self.segments.approach.iter().rev().copied().collect();
+                    // Stopping at each waypoint: the blends were checked forwards only.
+                    let mut back: Vec<PlanWaypoint> = self
+                        .segments
+                        .approach
+                        .iter()
+                        .rev()
+                        .map(|w| PlanWaypoint { stop: 1, ..*w })
+                        .collect();
                     back.remove(0);
                     if back.is_empty() {
                         self.next_attempt(now);
@@ -870,8 +937,17 @@ impl Sequencer {
             return;
         }
         let n = (header.waypoints as usize).min(wps.len());
-        match split_plan(&wps[..n]) {
+        let plan = if header.speed_scale > 0.0 && header.speed_scale <= 1.0 {
+            split_plan(&wps[..n])
+        } else {
+            Err(format!(
+                "speed scale {} is not in (0, 1]",
+                header.speed_scale
+            ))
+        };
+        match plan {
             Ok(segments) => {
+                self.plan_speed_scale = header.speed_scale;
                 if let Some(a) = &mut self.attempt {
                     a.grasp = header.grasp;
                     a.rank = request.skip.saturating_add(header.rank);
@@ -950,6 +1026,7 @@ impl Sequencer {
             // Continue from the waypoint it was heading for.
             let from = run.waypoint.min(run.sent.len().saturating_sub(1));
             run.sent.drain(..from);
+            run.mode = PathMode::StopAtEach;
             tracing::info!(path = run.id, "path lost, sent again from waypoint {from}");
             self.send_path(&mut run, now);
             self.phase = Phase::Moving(run);
@@ -961,7 +1038,8 @@ impl Sequencer {
         }
         if run.piece + 1 < run.pieces.len() {
             run.piece += 1;
-            run.sent = run.pieces[run.piece].clone();
+            run.sent = run.pieces[run.piece].waypoints.clone();
+            run.mode = run.pieces[run.piece].mode;
             run.resends = 0;
             self.send_path(&mut run, now);
             self.phase = Phase::Moving(run);
@@ -1009,31 +1087,5 @@ impl Sequencer {
             }
             Motion::BackOut => self.next_attempt(now),
         }
-    }
-}
-
-/// The mode of a path through `waypoints` from `from` (the robot's position, if known):
-/// `Blend` if no joint moves more than `max_step` between two consecutive points (the
-/// time-synchronised blend then stays close to the checked straight lines), else
-/// `StopAtEach` (phase-synchronised straight joint-space segments).
-pub fn path_mode(from: Option<&Joints>, waypoints: &[Joints], max_step: f64) -> PathMode {
-    let step = |a: &Joints, b: &Joints| {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max)
-    };
-    let first = match (from, waypoints.first()) {
-        (Some(a), Some(b)) => step(a, b),
-        _ => 0.0,
-    };
-    let longest = waypoints
-        .windows(2)
-        .map(|w| step(&w[0], &w[1]))
-        .fold(first, f64::max);
-    if max_step > 0.0 && longest <= max_step {
-        PathMode::Blend
-    } else {
-        PathMode::StopAtEach
     }
 }

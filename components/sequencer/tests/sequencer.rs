@@ -7,8 +7,8 @@ use kiste_interfaces::picking::{
     SequencerState, VisionStatus,
 };
 use kiste_interfaces::{
-    JointSetpoint, Joints, MotionState, PathHeader, PathRejectReason, PathRejection, RobotState,
-    Waypoint, robot_faults,
+    JointSetpoint, Joints, MotionState, PathHeader, PathMode, PathRejectReason, PathRejection,
+    RobotState, Waypoint, robot_faults,
 };
 use kiste_sequencer::{Inputs, Motion, OperatorGrasp, Outputs, Sequencer, SequencerConfig};
 
@@ -185,6 +185,17 @@ impl Cell {
 
     /// The planner answers the last request.
     fn plan(&mut self, status: PlanStatus, rank: u32, waypoints: &[PlanWaypoint]) {
+        self.plan_at(status, rank, waypoints, 1.0);
+    }
+
+    /// The planner answers the last request with a plan checked at `speed_scale`.
+    fn plan_at(
+        &mut self,
+        status: PlanStatus,
+        rank: u32,
+        waypoints: &[PlanWaypoint],
+        speed_scale: f64,
+    ) {
         let r = *self.requests.last().expect("a plan request");
         let header = PickPlanHeader {
             stamp_ns: self.now + 300 * MS,
@@ -200,6 +211,7 @@ impl Cell {
             tried: rank + 1,
             cloud_sequence: r.cloud_sequence,
             planning_s: 0.25,
+            speed_scale,
             ..PickPlanHeader::default()
         };
         self.step_with(
@@ -313,8 +325,10 @@ fn happy_path_runs_every_state_of_the_cycle_and_reports_the_pick() {
 
     c.plan(PlanStatus::Ok, 0, &plan_waypoints());
     assert_eq!(c.seq.state(), SequencerState::Approaching);
-    // The approach in two paths, split at the pre-grasp stop.
+    // The approach in two paths, split at the pre-grasp stop: the run to it blended (the
+    // planner checked it so), the grasp reached stopping.
     assert_eq!(positions(&c.last_path().1), [SCAN, PRE]);
+    assert_eq!(c.last_path().0.mode, PathMode::Blend as u32);
     let motion_ns = c.now;
     assert_eq!(c.run_motion(Motion::Approach), 2);
     assert_eq!(c.paths[c.paths.len() - 1].1[0].position, GRASP);
@@ -539,8 +553,10 @@ fn no_vacuum_backs_out_and_plans_the_next_candidate() {
     assert_eq!(c.failures(), [PickFailure::NoVacuum]);
     assert_eq!(c.vacuum, [1, 0]);
     assert_eq!(c.seq.state(), SequencerState::Retreating);
-    // The approach in reverse: pre-grasp (stop), then the start.
-    assert_eq!(positions(&c.last_path().1), [PRE]);
+    // The approach in reverse, stopping at each waypoint (the blend was checked forwards
+    // only): pre-grasp, then the start.
+    assert_eq!(positions(&c.last_path().1), [PRE, SCAN]);
+    assert_eq!(c.last_path().0.mode, PathMode::StopAtEach as u32);
     c.run_motion(Motion::BackOut);
     // The next candidate of the same list, no new scan.
     assert_eq!(c.seq.state(), SequencerState::Planning);
@@ -957,4 +973,24 @@ fn a_restarted_sequencer_waits_for_rest_and_never_moves_a_held_parcel() {
     c.step(MS);
     assert_eq!(c.seq.state(), SequencerState::Failed);
     assert!(c.paths.is_empty() && c.vacuum.is_empty());
+}
+
+#[test]
+fn a_plan_runs_at_the_speed_scale_it_was_checked_at_and_a_bad_one_is_refused() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    let v = c.vision(VisionStatus::Ok, 5);
+    c.ranked(&v, 3);
+    c.plan_at(PlanStatus::Ok, 0, &plan_waypoints(), 0.5);
+    assert_eq!(c.seq.state(), SequencerState::Approaching);
+    assert_eq!(c.last_path().0.speed_scale, 0.5);
+    c.run_motion(Motion::Approach);
+    assert_eq!(c.last_path().0.speed_scale, 0.5);
+
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    let v = c.vision(VisionStatus::Ok, 5);
+    c.ranked(&v, 3);
+    c.plan_at(PlanStatus::Ok, 0, &plan_waypoints(), 0.0);
+    assert_eq!(c.failures(), [PickFailure::NoPath]);
 }
