@@ -18,8 +18,35 @@ fn killed_generator_brakes_the_robot_and_motion_resumes_without_a_jump() {
     let mut sb = Sandbox::new("mkill");
     let name = "ms-kill";
     let report_path = sb.dir.join(format!("{name}.json"));
+    // The generator restarts after 1.5 s, when the braked robot is surely at rest: what is
+    // tested is the brake and a restart from the resting robot. (Restarted within the brake,
+    // the generator takes the robot over while it still moves; that timing varies with the
+    // machine's load.)
+    let deployment = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/motion-sim.ron"
+    ))
+    .unwrap();
+    let generator_restart = "restart: OnFailure(max: 3),
+        ),
+        \"robot\"";
+    assert!(
+        deployment.contains(generator_restart),
+        "the generator entry changed shape"
+    );
+    let file = sb.file(
+        "motion-sim.ron",
+        &deployment.replacen(
+            generator_restart,
+            "restart: OnFailure(max: 3),
+            backoff: (initial_ms: 1500, max_ms: 1500),
+        ),
+        \"robot\"",
+            1,
+        ),
+    );
     let d = sb.deploy_bg(
-        std::path::Path::new("configs/motion-sim.ron"),
+        &file,
         &["--name", name, "--report", report_path.to_str().unwrap()],
     );
     let observer = Observer::start(&sb.run_dir(name), "generator", "robot");

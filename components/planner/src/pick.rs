@@ -190,7 +190,8 @@ pub struct PickPlan {
     pub transfer_cleared: bool,
     /// The speed scale the blended runs were checked at: the plan must run at it.
     pub speed_scale: f64,
-    /// Runs between two stops whose blended trajectory was free (blended), and all runs.
+    /// Runs blended (their blended trajectory was free) and all runs: a segment blended as
+    /// a whole is one run, else each of its parts.
     pub blended_runs: (usize, usize),
 }
 
@@ -1149,12 +1150,13 @@ impl PickPlanner {
             + straight_len(&q_above, &down_line)
             + straight_len(&q_place, &up_line);
 
-        // Assemble: each segment starts at its first configuration. Every run between two
-        // stops (a free-space path, a straight motion) is blended if the generator's blended
-        // trajectory through it is free, checked as in its own part of the plan; otherwise
-        // the robot stops at each of its waypoints (straight joint-space lines).
+        // Assemble: each segment starts at its first configuration. Each part (a free-space
+        // path, a straight motion) is a run of its own, blended where the generator's blended
+        // trajectory through it is free, checked as in its part of the plan
+        // ([`crate::execution`]), else stopping at each of its waypoints (straight joint-space
+        // lines).
         let lift_validity = Both(&holding, &holding_static);
-        let runs: [(PickSegment, Joints, &[Joints], &dyn StateValidity); 7] = [
+        let parts: [(PickSegment, Joints, &[Joints], &dyn StateValidity); 7] = [
             (PickSegment::Approach, a[0], &a, approach_checker),
             (PickSegment::Approach, q_pre, &approach_line, &touching),
             (PickSegment::Transfer, q_grasp, &lift_line, &lift_validity),
@@ -1163,55 +1165,66 @@ impl PickPlanner {
             (PickSegment::Retreat, q_place, &up_line, &empty_after),
             (PickSegment::Retreat, q_up, &r[1..], &empty_after),
         ];
+        // A straight motion's waypoints are `cartesian_step` apart: blended through all of
+        // them the generator must be able to stop within each short step, so it crawls.
+        // Every `thin`-th of them (and the last) is tried first.
+        let thin = (p.blend_spacing / p.cartesian_step).floor().max(1.0) as usize;
+        let sparse: Vec<Vec<Joints>> = parts
+            .iter()
+            .enumerate()
+            .map(|(k, (_, _, run, _))| {
+                let step = if matches!(k, 0 | 3 | 6) { 1 } else { thin };
+                run.iter()
+                    .enumerate()
+                    .filter(|(i, _)| (i + 1) % step == 0 || i + 1 == run.len())
+                    .map(|(_, q)| *q)
+                    .collect()
+            })
+            .collect();
+        let step = p.rrt.check_step;
         let mut wps: Vec<PlanWaypoint> = Vec::new();
-        let mut blended = 0;
-        for (k, (seg, from, run, validity)) in runs.into_iter().enumerate() {
+        let (mut blended, mut runs) = (0, 0);
+        let push = |wps: &mut Vec<PlanWaypoint>, seg: PickSegment, q: &Joints, stop: bool| {
+            wps.push(PlanWaypoint {
+                position: *q,
+                segment: seg as u32,
+                stop: u32::from(stop),
+            })
+        };
+        // (The parts are not merged into one run per segment: measured in the cell, a
+        // generator killed mid-retreat then left the robot braked near the drop-off with
+        // the resent path cutting into the table, and a lift blended into the transfer swings
+        // the held parcel — only an estimate from the scan — sideways while it is still in
+        // the container.)
+        for group in [0..2, 2..5, 5..7] {
+            let (seg, from, _, _) = parts[group.start];
             // The grasp and the place pose open their segments as a stop where the robot is.
-            if k == 2 || k == 5 {
-                wps.push(PlanWaypoint {
-                    position: from,
-                    segment: seg as u32,
-                    stop: 1,
-                });
+            if group.start > 0 {
+                push(&mut wps, seg, &from, true);
             }
-            // A straight motion's waypoints are `cartesian_step` apart: blended through all
-            // of them the generator must be able to stop within each short step, so it
-            // crawls. Every `thin`-th of them (and the last) is tried first.
-            let straight = !matches!(k, 0 | 3 | 6);
-            let thin = if straight {
-                (p.blend_spacing / p.cartesian_step).floor().max(1.0) as usize
-            } else {
-                1
-            };
-            let thinned: Vec<Joints> = run
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| (i + 1) % thin == 0 || i + 1 == run.len())
-                .map(|(_, q)| *q)
-                .collect();
-            let free = |wps: &[Joints]| {
-                p.execution
-                    .blend_free(validity, &from, wps, p.rrt.check_step)
-                    .unwrap_or(false)
-            };
-            // (A run of one waypoint is a straight joint-space move: the sequencer sends it
-            // stopping, and it was checked as such where it was planned.)
-            let (chosen, blend): (&[Joints], bool) = if run.len() < 2 {
-                (run, false)
-            } else if thin > 1 && thinned.len() >= 2 && free(&thinned) {
-                (&thinned, true)
-            } else if free(run) {
-                (run, true)
-            } else {
-                (run, false)
-            };
-            blended += usize::from(blend);
-            for (i, q) in chosen.iter().enumerate() {
-                wps.push(PlanWaypoint {
-                    position: *q,
-                    segment: seg as u32,
-                    stop: u32::from(!blend || i + 1 == chosen.len()),
-                });
+            for k in group {
+                let (seg, from, run, validity) = parts[k];
+                let free = |wps: &[Joints]| {
+                    p.execution
+                        .blend_free(validity, &from, wps, step)
+                        .unwrap_or(false)
+                };
+                // (A run of one waypoint is a straight joint-space move: the sequencer sends
+                // it stopping, and it was checked as such where it was planned.)
+                let (chosen, blend): (&[Joints], bool) = if run.len() < 2 {
+                    (run, false)
+                } else if sparse[k].len() >= 2 && sparse[k].len() < run.len() && free(&sparse[k]) {
+                    (&sparse[k], true)
+                } else if free(run) {
+                    (run, true)
+                } else {
+                    (run, false)
+                };
+                runs += 1;
+                blended += usize::from(blend);
+                for (i, q) in chosen.iter().enumerate() {
+                    push(&mut wps, seg, q, !blend || i + 1 == chosen.len());
+                }
             }
         }
         if wps.len() > p.max_waypoints {
@@ -1264,7 +1277,7 @@ impl PickPlanner {
             transfer_query: placing.query,
             transfer_cleared,
             speed_scale: p.execution.speed_scale(),
-            blended_runs: (blended, 7),
+            blended_runs: (blended, runs),
         })
     }
 }

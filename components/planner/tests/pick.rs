@@ -162,10 +162,6 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
             .take_while(|&i| on_axis(&wps[i].position))
             .last()
             .unwrap();
-        assert_eq!(
-            wps[pre_index].stop, 1,
-            "the approach stops at the pre-grasp"
-        );
         let part = |i: usize| match seg[i + 1] {
             0 if i >= pre_index => (&cleared, &touching),
             0 => (planner.world(), &approach_q),
@@ -219,16 +215,22 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
                 mode: kiste_motion_generator::follower::PathMode::Blend,
             })
             .unwrap();
-            let (w, q) = part(end - 1);
+            // Heading for waypoint `first + h`, the robot is on the edge into it.
             let mut last = wps[i].position;
+            let mut heading = first;
             loop {
                 let sp = *f.update();
-                assert!(
-                    robot.segment_free(w, &last, &sp.position, step, q).unwrap(),
-                    "blended run {i}..{end} ({:?}) collides",
-                    seg[end]
-                );
+                let now = first + sp.progress.waypoint.min(run.len() - 1);
+                for h in [heading, now] {
+                    let (w, q) = part(h.max(1) - 1);
+                    assert!(
+                        robot.segment_free(w, &last, &sp.position, step, q).unwrap(),
+                        "blended run {first}..={end} collides heading for {h} ({:?})",
+                        seg[h]
+                    );
+                }
                 last = sp.position;
+                heading = now;
                 if sp.state == kiste_motion_generator::follower::MotionState::Done {
                     break;
                 }

@@ -680,8 +680,17 @@ impl SimWorld {
                     self.unsealed_vacuum = Some(*tcp);
                 } else if seal.is_some() || !vacuum_on {
                     if let (false, Some(_)) = (vacuum_on, self.unsealed_vacuum) {
+                        let axis = tcp.rotation * Vector3::z();
+                        let at = tcp.translation.vector;
                         tracing::info!(
-                            "vacuum off without a seal: {}",
+                            "vacuum off without a seal, cup at ({:.3}, {:.3}, {:.3}) axis \
+                             ({:.3}, {:.3}, {:.3}): {}",
+                            at.x,
+                            at.y,
+                            at.z,
+                            axis.x,
+                            axis.y,
+                            axis.z,
                             self.gripper
                                 .explain_no_seal(&self.scene, tcp)
                                 .unwrap_or_else(|| "no parcel".into())

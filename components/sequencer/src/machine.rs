@@ -813,6 +813,30 @@ impl Sequencer {
                     self.start_motion(Motion::Transfer, p, now);
                 } else if now.saturating_sub(since_ns) > cfg_ns(self.config.vacuum_build_up) {
                     self.out.vacuum = Some(VacuumCommand { on: 0 });
+                    if let Some(a) = &self.attempt {
+                        let g = a.grasp.pose;
+                        // The cup axis (the pose's z) in the world, for comparison with what
+                        // the robot reached and the surface really there.
+                        let (x, y, z, w) = (g.qx, g.qy, g.qz, g.qw);
+                        let axis = [
+                            2.0 * (x * z + w * y),
+                            2.0 * (y * z - w * x),
+                            1.0 - 2.0 * (x * x + y * y),
+                        ];
+                        tracing::info!(
+                            candidate = a.grasp.id,
+                            "no vacuum at the grasp planned at ({:.3}, {:.3}, {:.3}), cup axis \
+                             ({:.3}, {:.3}, {:.3}), fit error {:.2e} m², coverage {:.2}",
+                            g.x,
+                            g.y,
+                            g.z,
+                            axis[0],
+                            axis[1],
+                            axis[2],
+                            a.grasp.mse_m2,
+                            a.grasp.coverage
+                        );
+                    }
                     self.fail(PickFailure::NoVacuum, now);
                     // Back out along the approach, in reverse, to where it started.
                     // Stopping at each waypoint: the blends were checked forwards only.
