@@ -5,12 +5,11 @@
 
 mod rsi_support;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::net::UdpSocket;
 use std::time::Duration;
 
 use kiste_interfaces::JointSetpoint;
+use kiste_realtime::alloc_count::{CountingAllocator, thread_allocations};
 use kiste_realtime::time::{monotonic_ns, sleep_until_ns};
 use kiste_realtime::{Component, Context, Ports};
 use kiste_rsi_driver::component::shaper::ShaperMode;
@@ -18,36 +17,8 @@ use kiste_rsi_driver::component::{RsiComponentConfig, RsiDriverComponent};
 use kiste_rsi_driver::{DigitalOutput, SenElements, SenParser};
 use rsi_support::{Rng, valid_rob_at};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 const CYCLE_NS: u64 = 4_000_000;
 
@@ -149,7 +120,7 @@ fn follows_brakes_refuses_and_allocates_nothing_per_datagram() {
             stranger.send_to(&rob, to).unwrap();
         }
         robot.send_to(&rob, to).unwrap();
-        let before = allocations();
+        let before = thread_allocations();
         if now < stream_end {
             driver.offer_setpoint(&sp);
         }
@@ -162,7 +133,7 @@ fn follows_brakes_refuses_and_allocates_nothing_per_datagram() {
         }
         cx.now_ns = monotonic_ns();
         driver.update(&cx).unwrap();
-        let used = allocations() - before;
+        let used = thread_allocations() - before;
         if k >= 5 {
             measured_allocs += used;
         }
@@ -249,7 +220,7 @@ fn follows_brakes_refuses_and_allocates_nothing_per_datagram() {
     driver.stop(&cx);
     driver.cleanup(&cx);
     assert!(
-        allocations() > 1000,
+        thread_allocations() > 1000,
         "the counting allocator counts (the test itself allocates)"
     );
 }

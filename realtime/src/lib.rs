@@ -18,6 +18,7 @@
 //! real-time rules.
 
 pub mod alloc;
+pub mod alloc_count;
 pub mod clock;
 pub mod component;
 pub mod describe;

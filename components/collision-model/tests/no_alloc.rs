@@ -5,41 +5,15 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use kiste_collision_model::{
     CellGeometry, CollisionWorld, HeldParcel, HierarchyParams, Query, Snapshot, build_contents,
 };
+use kiste_realtime::alloc_count::{CountingAllocator, count_allocations, thread_allocations};
 use kiste_scene::component::parcel_pose;
 use nalgebra::{Isometry3, Vector3};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn checks_and_same_size_updates_do_not_allocate() {
@@ -72,7 +46,9 @@ fn checks_and_same_size_updates_do_not_allocate() {
         &common::down_at(nalgebra::Point3::new(2.0, 0.0, 1.0)),
     );
     let mut collisions = 0;
-    let before = allocations();
+    // The counting allocator is installed: a box is one allocation.
+    assert_eq!(count_allocations(|| Box::new(1u64)).1, 1);
+    let before = thread_allocations();
     for world in [&truth, &scanned] {
         for query in [Query::default(), held] {
             for k in 0..50 {
@@ -93,7 +69,7 @@ fn checks_and_same_size_updates_do_not_allocate() {
     truth.set_parcel_poses(&parcels).unwrap();
     truth.set_container_pose(&(Isometry3::translation(0.01, 0.0, 0.0) * scene.container().pose));
     assert_eq!(
-        allocations() - before,
+        thread_allocations() - before,
         0,
         "checks or same-size updates allocated"
     );

@@ -5,65 +5,22 @@
 //! Counter and switch are thread-local: only allocations made by the counting thread while
 //! counting is on are counted, so the harness and tests running in parallel do not interfere.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use kiste_motion_generator::config::GeneratorConfig;
 use kiste_motion_generator::follower::{MotionState, Path, PathFollower, PathMode};
 use kiste_motion_generator::limits::{JointLimits, Joints};
 use kiste_motion_generator::ptp::{PtpGenerator, Synchronization, Target};
 use kiste_motion_generator::sampling::{random_position, random_state, random_target};
 use kiste_motion_generator::state::JointState;
+use kiste_realtime::alloc_count::{CountingAllocator, count_allocations};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn note() {
-    // `try_with`: the thread-locals may already be gone while a thread shuts down.
-    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Runs `f` with counting on and returns how many allocations it made.
-fn count<R>(f: impl FnOnce() -> R) -> (usize, R) {
-    let before = ALLOCATIONS.with(|n| n.get());
-    COUNTING.with(|c| c.set(true));
-    let r = f();
-    COUNTING.with(|c| c.set(false));
-    (ALLOCATIONS.with(|n| n.get()) - before, r)
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn counting_allocator_sees_allocations() {
-    let (n, v) = count(|| vec![1u8; 100]);
+    let (v, n) = count_allocations(|| vec![1u8; 100]);
     assert_eq!(v.len(), 100);
     assert!(n >= 1);
 }
@@ -93,7 +50,7 @@ fn follower_and_generator_do_not_allocate_in_the_loop() {
     let home = JointState::at_rest([0.0, -1.5, 1.5, 0.0, 1.5, 0.0]);
     let mut f = PathFollower::new(&GeneratorConfig::kr150(), &home).unwrap();
 
-    let (allocations, (cycles, issued, states_seen)) = count(|| {
+    let ((cycles, issued, states_seen), allocations) = count_allocations(|| {
         let mut cycles = 0usize;
         let mut issued = [0usize; 5];
         let mut seen = [false; 5];
@@ -168,7 +125,7 @@ fn follower_and_generator_do_not_allocate_in_the_loop() {
         })
         .collect();
     let mut g = PtpGenerator::new(hw, 0.012, home).unwrap();
-    let (allocations, (planned, refused)) = count(|| {
+    let ((planned, refused), allocations) = count_allocations(|| {
         let (mut planned, mut refused) = (0, 0);
         for (from, target) in &cases {
             match g.plan(from, target, &hw, Synchronization::Time) {

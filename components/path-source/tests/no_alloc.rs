@@ -1,11 +1,10 @@
 //! Zero allocations in the cycle paths of all three motion components' cores: the path
 //! source's scheduler, the motion generator's core (robot states, paths, commands, cycles)
-//! and the Ports-mode simulated robot, run as a closed loop with interruptions. A counting
-//! global allocator observes only the core calls (counting is thread-local and switched on
-//! around each call, so the test's own plumbing does not count).
+//! and the Ports-mode simulated robot, run as a closed loop with interruptions. The counting
+//! global allocator ([`kiste_realtime::alloc_count`]) counts only the core calls (each is
+//! counted on its own, so the test's own plumbing does not count).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+use kiste_realtime::alloc_count::{CountingAllocator, count_allocations};
 
 use kiste_interfaces::{JointSetpoint, MotionCommand, PathHeader, RobotState, Waypoint};
 use kiste_motion_generator::component::{GeneratorCore, MotionGeneratorConfig};
@@ -13,57 +12,22 @@ use kiste_path_source::config::{Interrupt, PathSourceConfig, Targets};
 use kiste_path_source::scheduler::{Action, Feedback, Scheduler};
 use kiste_robot_sim::component::{PortsRobot, RobotSimConfig};
 
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn note() {
-    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
-fn counted<R>(f: impl FnOnce() -> R) -> R {
-    COUNTING.with(|c| c.set(true));
-    let r = f();
-    COUNTING.with(|c| c.set(false));
+/// Runs `f`, adding the allocations it made on this thread to `made`.
+fn counted<R>(made: &mut u64, f: impl FnOnce() -> R) -> R {
+    let (r, n) = count_allocations(f);
+    *made += n;
     r
-}
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(|n| n.get())
 }
 
 #[test]
 fn counting_allocator_sees_allocations() {
-    let before = allocations();
-    let v = counted(|| vec![1u8; 64]);
+    let mut made = 0;
+    let v = counted(&mut made, || vec![1u8; 64]);
     assert_eq!(v.len(), 64);
-    assert!(allocations() > before);
+    assert!(made > 0);
 }
 
 #[test]
@@ -99,11 +63,11 @@ fn the_cores_do_not_allocate_in_their_cycles() {
     let mut events = 0u64;
     let mut completed = 0u64;
 
-    let before = allocations();
+    let mut made = 0;
     for k in 0..6000u64 {
         let t = T0 + k * P;
         // generator
-        counted(|| {
+        counted(&mut made, || {
             if let Some(s) = &last_state {
                 generator.on_robot_state(s, t + 10_000);
             }
@@ -122,7 +86,7 @@ fn the_cores_do_not_allocate_in_their_cycles() {
             });
         });
         // robot, 5 ms later
-        counted(|| {
+        counted(&mut made, || {
             for s in &to_robot[..queued] {
                 robot.push_setpoint(s);
             }
@@ -131,8 +95,9 @@ fn the_cores_do_not_allocate_in_their_cycles() {
             last_state = Some(robot.message());
         });
         // source, 9 ms later
-        let action =
-            counted(|| source.poll(t + 9_000_000, last_sp.as_ref().map(Feedback::Setpoint)));
+        let action = counted(&mut made, || {
+            source.poll(t + 9_000_000, last_sp.as_ref().map(Feedback::Setpoint))
+        });
         match action {
             Action::Path(h) => {
                 waypoints.copy_from_slice(source.waypoints());
@@ -151,7 +116,6 @@ fn the_cores_do_not_allocate_in_their_cycles() {
             Action::None => {}
         }
     }
-    let made = allocations() - before;
     let c = *source.counters();
     assert_eq!(made, 0, "the cycle paths allocated {made} times");
     assert_eq!(events, 0, "robot incidents");

@@ -2,40 +2,15 @@
 //! state machine, and the UDP endpoint cycle (checked with a counting allocator on the
 //! controller's thread).
 
+use kiste_realtime::alloc_count::{CountingAllocator, count_allocations, thread_allocations};
 use kiste_robot_sim::{RobotConfig, RsiController, RsiControllerConfig, RsiEndpoint, SimRobot};
 use kiste_rsi_driver::{DATAGRAM_CAPACITY, DriverConfig, DriverSocket, RsiDriver};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn robot_controller_and_endpoint_cycles_do_not_allocate() {
@@ -49,7 +24,9 @@ fn robot_controller_and_endpoint_cycles_do_not_allocate() {
     let mut rob = [0u8; DATAGRAM_CAPACITY];
     let mut reply = [0u8; DATAGRAM_CAPACITY];
     let start = robot.state().position;
-    let before = allocations();
+    // The counting allocator is installed: a box is one allocation.
+    assert_eq!(count_allocations(|| Box::new(1u64)).1, 1);
+    let before = thread_allocations();
     for k in 0..500 {
         let n = controller.begin_cycle(robot.state(), &mut rob).unwrap();
         driver.handle_datagram(from, &rob[..n]);
@@ -66,7 +43,11 @@ fn robot_controller_and_endpoint_cycles_do_not_allocate() {
         }
         controller.finish_cycle(&mut robot);
     }
-    assert_eq!(allocations() - before, 0, "pure cycle paths allocated");
+    assert_eq!(
+        thread_allocations() - before,
+        0,
+        "pure cycle paths allocated"
+    );
     assert_eq!(robot.state().counters.violations.total(), 0);
 
     // The UDP endpoint against a driver thread.
@@ -90,13 +71,13 @@ fn robot_controller_and_endpoint_cycles_do_not_allocate() {
                 .run_cycle(&mut controller, &mut robot, Instant::now())
                 .unwrap();
         }
-        let before = allocations();
+        let before = thread_allocations();
         for _ in 0..100 {
             endpoint
                 .run_cycle(&mut controller, &mut robot, Instant::now())
                 .unwrap();
         }
-        let allocated = allocations() - before;
+        let allocated = thread_allocations() - before;
         stop.store(true, Ordering::Relaxed);
         assert_eq!(allocated, 0, "endpoint cycles allocated {allocated} times");
     });

@@ -1,40 +1,15 @@
 //! The per-datagram paths allocate nothing: checked with a counting global allocator.
 
+use kiste_realtime::alloc_count::{CountingAllocator, count_allocations, thread_allocations};
 use kiste_rsi_driver::{
     DatagramOutcome, DriverConfig, DriverSocket, RobElements, RobFrame, RobParser, RobWriter,
     RsiDriver, SenElements, SenFrame, SenParser, SenWriter,
 };
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::net::UdpSocket;
 use std::time::Duration;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn codec_driver_and_socket_paths_do_not_allocate() {
@@ -79,7 +54,9 @@ fn codec_driver_and_socket_paths_do_not_allocate() {
     socket.serve_once(&mut driver, |_| {}).unwrap();
     robot.recv_from(&mut rx).unwrap();
 
-    let before = allocations();
+    // The counting allocator is installed: a box is one allocation.
+    assert_eq!(count_allocations(|| Box::new(1u64)).1, 1);
+    let before = thread_allocations();
     let mut frames = 0;
     for k in 2..2000u64 {
         let frame = RobFrame {
@@ -125,7 +102,7 @@ fn codec_driver_and_socket_paths_do_not_allocate() {
             frames += 1;
         }
     }
-    let allocated = allocations() - before;
+    let allocated = thread_allocations() - before;
     assert_eq!(
         allocated, 0,
         "the per-datagram paths allocated {allocated} times"
