@@ -103,6 +103,12 @@ fn assert_unloaded(
         "{scene_log}"
     );
     assert_eq!(cell["job_done"], true, "{stdout}\n{tail}");
+    // Every port of the deploy command closed before its domain was removed (iceoryx2 warns
+    // of "a corrupted system" when a port outlives its files).
+    assert!(
+        !stdout.contains("already removed") && !tail.contains("already removed"),
+        "{stdout}\n{tail}"
+    );
     assert_eq!(cell["final_state"], "Done", "{cell:#}");
     assert_eq!(cell["parcels_unloaded"], picks, "{cell:#}");
     assert_eq!(cell["collisions"], 0, "{cell:#}\n{tail}");

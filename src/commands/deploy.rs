@@ -195,6 +195,10 @@ pub fn deploy(args: &[String]) -> i32 {
             if follow {
                 follow_cell(&mut sup, observer.as_mut(), chaos.as_mut(), duration, quiet);
             }
+            // The observer's ports close before the supervisor removes the domain.
+            if let Some(o) = observer.as_mut() {
+                o.close();
+            }
             let report = sup.run();
             let failed = report_has_failure(&report);
             if let Some(o) = &observer {

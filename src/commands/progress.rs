@@ -32,7 +32,8 @@ type Sub<T> = iceoryx2::port::subscriber::Subscriber<Ipc, T, FrameHeader>;
 pub struct CellObserver {
     sequencer: String,
     generator: Option<String>,
-    node: Node<Ipc>,
+    /// `None` once [`close`](Self::close)d.
+    node: Option<Node<Ipc>>,
     service_events: String,
     service_picks: String,
     events: Option<Sub<SequencerEvent>>,
@@ -77,7 +78,7 @@ impl CellObserver {
             service_picks: output_service(d, &sequencer, "picks").name,
             sequencer,
             generator,
-            node,
+            node: Some(node),
             events: None,
             picks: None,
             state: SequencerState::Idle,
@@ -93,13 +94,25 @@ impl CellObserver {
         })
     }
 
-    /// Reads what arrived.
+    /// Drops the observer's subscribers and node, keeping what it counted. Called before
+    /// the deployment's domain is removed: closed afterwards, iceoryx2 finds its files gone
+    /// and warns of a corrupted system.
+    pub fn close(&mut self) {
+        self.events = None;
+        self.picks = None;
+        self.node = None;
+    }
+
+    /// Reads what arrived (nothing once closed).
     pub fn poll(&mut self) {
+        let Some(node) = &self.node else {
+            return;
+        };
         if self.events.is_none() {
-            self.events = subscriber(&self.node, &self.service_events);
+            self.events = subscriber(node, &self.service_events);
         }
         if self.picks.is_none() {
-            self.picks = subscriber(&self.node, &self.service_picks);
+            self.picks = subscriber(node, &self.service_picks);
         }
         if let Some(sub) = &self.events {
             while let Ok(Some(s)) = sub.receive() {
