@@ -146,8 +146,12 @@ impl ExecutionModel {
 
     /// Whether the generator, at rest at `start` and given `waypoints` to blend through,
     /// moves only through free space: every cycle's motion from the last set-point to the new
-    /// one is checked with [`StateValidity::motion_free`] at `check_step`. `Err` if the
-    /// follower refuses the path (a waypoint outside the limits, say).
+    /// one is checked with [`StateValidity::motion_free`] at `check_step`. A path lost
+    /// mid-run (the generator restarted after the robot braked) is resent from where the
+    /// robot stands, stopping at each remaining waypoint, so every few cycles the straight
+    /// line from the set-point to the waypoint it heads for is checked too, and so are the
+    /// lines between the waypoints. `Err` if the follower refuses the path (a waypoint
+    /// outside the limits, say).
     pub fn blend_free<V: StateValidity + ?Sized>(
         &self,
         validity: &V,
@@ -155,31 +159,13 @@ impl ExecutionModel {
         waypoints: &[Joints],
         check_step: f64,
     ) -> Result<bool, String> {
-        self.blend_free_by_waypoint(start, waypoints, &|_, a, b| {
-            validity.motion_free(a, b, check_step)
-        })
-    }
-
-    /// [`blend_free`](Self::blend_free) for a run whose parts are checked differently (a
-    /// free-space approach running into the straight final approach, say):
-    /// `motion_free(i, a, b)` checks the motion `a → b` while the generator heads for
-    /// waypoint `i`. A cycle in which the generator passes a waypoint is checked for both
-    /// the waypoint it left and the one it heads for. Every few cycles the straight line from
-    /// the set-point to the waypoint it heads for is checked as well: a path lost there (the
-    /// generator restarted after the robot braked) is resent along it and the straight lines
-    /// between the remaining waypoints, which are checked too.
-    pub fn blend_free_by_waypoint(
-        &self,
-        start: &Joints,
-        waypoints: &[Joints],
-        motion_free: &dyn Fn(usize, &Joints, &Joints) -> bool,
-    ) -> Result<bool, String> {
+        let motion_free = |a: &Joints, b: &Joints| validity.motion_free(a, b, check_step);
         if waypoints.is_empty() {
             return Ok(true);
         }
         // The resent rest of a lost path runs on the straight lines between the waypoints.
         for i in 1..waypoints.len() {
-            if !motion_free(i, &waypoints[i - 1], &waypoints[i]) {
+            if !motion_free(&waypoints[i - 1], &waypoints[i]) {
                 return Ok(false);
             }
         }
@@ -199,29 +185,23 @@ impl ExecutionModel {
             })
             .map_err(|e| format!("{e:?}"))?;
         let mut last = *start;
-        let mut heading = 0;
-        let mut cycle = 0usize;
         let cycles = (MAX_RUN_S / self.cycle_time) as usize;
-        for _ in 0..cycles {
+        for cycle in 1..=cycles {
             let sp = *follower.update();
-            let now = sp.progress.waypoint.min(waypoints.len() - 1);
-            if !motion_free(now, &last, &sp.position)
-                || (now != heading && !motion_free(heading, &last, &sp.position))
-            {
+            let heading = sp.progress.waypoint.min(waypoints.len() - 1);
+            if !motion_free(&last, &sp.position) {
                 return Ok(false);
             }
             // A path lost here (the generator restarted, the robot braked) is sent again
             // from where the robot stands to the waypoint it was heading for, stopping at
             // each: that straight line must be free too.
-            cycle += 1;
             if cycle.is_multiple_of(RESUME_CHECK_EVERY)
                 && sp.state == MotionState::Moving
-                && !motion_free(now, &sp.position, &waypoints[now])
+                && !motion_free(&sp.position, &waypoints[heading])
             {
                 return Ok(false);
             }
             last = sp.position;
-            heading = now;
             match sp.state {
                 MotionState::Done => return Ok(true),
                 MotionState::Moving => {}

@@ -190,8 +190,7 @@ pub struct PickPlan {
     pub transfer_cleared: bool,
     /// The speed scale the blended runs were checked at: the plan must run at it.
     pub speed_scale: f64,
-    /// Runs blended (their blended trajectory was free) and all runs: a segment blended as
-    /// a whole is one run, else each of its parts.
+    /// Parts of the plan run blended (their blended trajectory was free), and all parts.
     pub blended_runs: (usize, usize),
 }
 
@@ -1183,7 +1182,7 @@ impl PickPlanner {
             .collect();
         let step = p.rrt.check_step;
         let mut wps: Vec<PlanWaypoint> = Vec::new();
-        let (mut blended, mut runs) = (0, 0);
+        let mut blended = 0;
         let push = |wps: &mut Vec<PlanWaypoint>, seg: PickSegment, q: &Joints, stop: bool| {
             wps.push(PlanWaypoint {
                 position: *q,
@@ -1196,35 +1195,30 @@ impl PickPlanner {
         // the resent path cutting into the table, and a lift blended into the transfer swings
         // the held parcel — only an estimate from the scan — sideways while it is still in
         // the container.)
-        for group in [0..2, 2..5, 5..7] {
-            let (seg, from, _, _) = parts[group.start];
+        for (k, (seg, from, run, validity)) in parts.into_iter().enumerate() {
             // The grasp and the place pose open their segments as a stop where the robot is.
-            if group.start > 0 {
+            if k == 2 || k == 5 {
                 push(&mut wps, seg, &from, true);
             }
-            for k in group {
-                let (seg, from, run, validity) = parts[k];
-                let free = |wps: &[Joints]| {
-                    p.execution
-                        .blend_free(validity, &from, wps, step)
-                        .unwrap_or(false)
-                };
-                // (A run of one waypoint is a straight joint-space move: the sequencer sends
-                // it stopping, and it was checked as such where it was planned.)
-                let (chosen, blend): (&[Joints], bool) = if run.len() < 2 {
-                    (run, false)
-                } else if sparse[k].len() >= 2 && sparse[k].len() < run.len() && free(&sparse[k]) {
-                    (&sparse[k], true)
-                } else if free(run) {
-                    (run, true)
-                } else {
-                    (run, false)
-                };
-                runs += 1;
-                blended += usize::from(blend);
-                for (i, q) in chosen.iter().enumerate() {
-                    push(&mut wps, seg, q, !blend || i + 1 == chosen.len());
-                }
+            let free = |wps: &[Joints]| {
+                p.execution
+                    .blend_free(validity, &from, wps, step)
+                    .unwrap_or(false)
+            };
+            // (A run of one waypoint is a straight joint-space move: the sequencer sends it
+            // stopping, and it was checked as such where it was planned.)
+            let (chosen, blend): (&[Joints], bool) = if run.len() < 2 {
+                (run, false)
+            } else if sparse[k].len() >= 2 && sparse[k].len() < run.len() && free(&sparse[k]) {
+                (&sparse[k], true)
+            } else if free(run) {
+                (run, true)
+            } else {
+                (run, false)
+            };
+            blended += usize::from(blend);
+            for (i, q) in chosen.iter().enumerate() {
+                push(&mut wps, seg, q, !blend || i + 1 == chosen.len());
             }
         }
         if wps.len() > p.max_waypoints {
@@ -1277,7 +1271,7 @@ impl PickPlanner {
             transfer_query: placing.query,
             transfer_cleared,
             speed_scale: p.execution.speed_scale(),
-            blended_runs: (blended, runs),
+            blended_runs: (blended, parts.len()),
         })
     }
 }

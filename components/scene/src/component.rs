@@ -410,6 +410,19 @@ pub struct Seal {
     pub gap: f64,
 }
 
+/// The face of parcel `p` whose outward normal points most against `axis` (the cup's
+/// approach direction): its local axis index, the sign of that axis, and the cosine between
+/// `axis` and the face's inward normal.
+fn face_towards(p: &Parcel, axis: &Vector3<f64>) -> (usize, f64, f64) {
+    let r = p.pose.rotation.to_rotation_matrix();
+    let facing = |k: usize, sign: f64| -sign * r.matrix().column(k).dot(axis);
+    let (k, sign) = (0..3)
+        .flat_map(|k| [(k, 1.0), (k, -1.0)])
+        .max_by(|a, b| facing(a.0, a.1).total_cmp(&facing(b.0, b.1)))
+        .unwrap_or((2, 1.0));
+    (k, sign, facing(k, sign))
+}
+
 impl GripperModel {
     /// The parcel whose face the cup at `tcp` seals on: of each parcel's six faces the one
     /// facing the cup most directly, if the cup axis is within the seal angle of its inward
@@ -425,15 +438,8 @@ impl GripperModel {
             let Solid::Cuboid { half_extents: h } = p.solid() else {
                 continue;
             };
-            let r = p.pose.rotation.to_rotation_matrix();
-            // The face whose outward normal points most against the cup's axis.
-            let facing = |k: usize, sign: f64| -sign * r.matrix().column(k).dot(&axis);
-            let (k, sign) = (0..3)
-                .flat_map(|k| [(k, 1.0), (k, -1.0)])
-                .max_by(|a, b| facing(a.0, a.1).total_cmp(&facing(b.0, b.1)))
-                .unwrap_or((2, 1.0));
-            let normal = r.matrix().column(k) * sign;
-            if axis.dot(&-normal) < self.cos_seal_angle {
+            let (k, sign, cos) = face_towards(p, &axis);
+            if cos < self.cos_seal_angle {
                 continue;
             }
             let local = p.pose.inverse_transform_point(&centre);
@@ -489,13 +495,9 @@ impl GripperModel {
             if nearest.as_ref().is_some_and(|(d, _)| *d <= outside) {
                 continue;
             }
+            let (k, sign, cos) = face_towards(p, &axis);
+            let angle = cos.clamp(-1.0, 1.0).acos();
             let r = p.pose.rotation.to_rotation_matrix();
-            let facing = |k: usize, sign: f64| -sign * r.matrix().column(k).dot(&axis);
-            let (k, sign) = (0..3)
-                .flat_map(|k| [(k, 1.0), (k, -1.0)])
-                .max_by(|a, b| facing(a.0, a.1).total_cmp(&facing(b.0, b.1)))
-                .unwrap_or((2, 1.0));
-            let angle = facing(k, sign).clamp(-1.0, 1.0).acos();
             let gap = sign * local[k] - h[k];
             let over: Vec<String> = (0..3)
                 .filter(|&i| i != k)
@@ -581,8 +583,8 @@ pub struct SimWorld {
     version: u64,
     held: Option<Held>,
     tcp: Option<Isometry3<f64>>,
-    /// The vacuum has been on without a seal since this pose (reported when it goes off).
-    unsealed_vacuum: Option<Isometry3<f64>>,
+    /// The vacuum has been on without a seal (reported when it goes off).
+    unsealed_vacuum: bool,
 }
 
 impl SimWorld {
@@ -596,7 +598,7 @@ impl SimWorld {
             version: 1,
             held: None,
             tcp: None,
-            unsealed_vacuum: None,
+            unsealed_vacuum: false,
         }
     }
 
@@ -677,9 +679,9 @@ impl SimWorld {
                 // A vacuum switched on and off again without ever sealing is a failed grip:
                 // say why, against the true parcel, where it was switched off.
                 if vacuum_on && seal.is_none() {
-                    self.unsealed_vacuum = Some(*tcp);
-                } else if seal.is_some() || !vacuum_on {
-                    if let (false, Some(_)) = (vacuum_on, self.unsealed_vacuum) {
+                    self.unsealed_vacuum = true;
+                } else {
+                    if !vacuum_on && self.unsealed_vacuum {
                         let axis = tcp.rotation * Vector3::z();
                         let at = tcp.translation.vector;
                         tracing::info!(
@@ -696,7 +698,7 @@ impl SimWorld {
                                 .unwrap_or_else(|| "no parcel".into())
                         );
                     }
-                    self.unsealed_vacuum = None;
+                    self.unsealed_vacuum = false;
                 }
                 if let (Some(seal), true) = (seal, vacuum) {
                     self.scene.attach(seal.parcel, tcp)?;
