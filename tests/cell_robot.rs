@@ -120,16 +120,7 @@ fn scene_and_pmd_follow_the_moving_robot() {
     let mut sb = Sandbox::new("cr");
     let file = sb.file("cr.ron", DEPLOYMENT);
     let report = sb.dir.join("cr.json");
-    let d = sb.deploy_bg(
-        &file,
-        &[
-            "--duration",
-            "8s",
-            "--report",
-            report.to_str().unwrap(),
-            "--quiet",
-        ],
-    );
+    let d = sb.deploy_for(&file, "8s", &report);
     let (states, contacts) = record(&sb.run_dir("cr"), Duration::from_secs(3));
     let out = sb.wait(d, Duration::from_secs(60));
     assert!(

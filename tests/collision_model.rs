@@ -85,16 +85,7 @@ fn replayed_scan_through_vision_becomes_valid_versioned_snapshots() {
     let mut sb = Sandbox::new("col-model");
     let file = sb.file("col.ron", DEPLOYMENT);
     let report = sb.dir.join("col.json");
-    let d = sb.deploy_bg(
-        &file,
-        &[
-            "--duration",
-            "14s",
-            "--report",
-            report.to_str().unwrap(),
-            "--quiet",
-        ],
-    );
+    let d = sb.deploy_for(&file, "14s", &report);
     let until = Instant::now() + Duration::from_secs(60);
     let snapshots = {
         let node = node_of(&sb.run_dir("col-model"), until);

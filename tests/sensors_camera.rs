@@ -73,16 +73,7 @@ fn the_image_port_carries_the_rendered_scene() {
     let mut sb = Sandbox::new("cam");
     let file = sb.file("cam.ron", DEPLOYMENT);
     let report = sb.dir.join("cam.json");
-    let d = sb.deploy_bg(
-        &file,
-        &[
-            "--duration",
-            "3s",
-            "--report",
-            report.to_str().unwrap(),
-            "--quiet",
-        ],
-    );
+    let d = sb.deploy_for(&file, "3s", &report);
     let (header, pixels) = first_image(&sb.run_dir("cam"));
     let out = sb.wait(d, Duration::from_secs(60));
     assert!(

@@ -141,16 +141,7 @@ fn laser_scan_to_grasps_on_parcels_at_the_true_container_pose() {
     let mut sb = Sandbox::new("vis-laser");
     let file = sb.file("vis.ron", LASER_DEPLOYMENT);
     let report = sb.dir.join("vis.json");
-    let d = sb.deploy_bg(
-        &file,
-        &[
-            "--duration",
-            "12s",
-            "--report",
-            report.to_str().unwrap(),
-            "--quiet",
-        ],
-    );
+    let d = sb.deploy_for(&file, "12s", &report);
     let until = Instant::now() + Duration::from_secs(60);
     // The test's node goes before the deployment ends (it owns no service).
     let (lists, clouds) = {
@@ -326,16 +317,7 @@ fn every_cloud_gets_a_status_bad_ones_never_a_crash() {
     );
     let file = sb.file("bad.ron", &deployment);
     let report = sb.dir.join("bad.json");
-    let d = sb.deploy_bg(
-        &file,
-        &[
-            "--duration",
-            "10s",
-            "--report",
-            report.to_str().unwrap(),
-            "--quiet",
-        ],
-    );
+    let d = sb.deploy_for(&file, "10s", &report);
     let until = Instant::now() + Duration::from_secs(60);
     let lists = {
         let node = node_of(&sb.run_dir("vis-bad"), until);

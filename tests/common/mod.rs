@@ -77,6 +77,16 @@ impl Sandbox {
         self.children.len() - 1
     }
 
+    /// Starts `kiste deploy FILE --duration DURATION --report REPORT --quiet` in the
+    /// background: a run that ends by itself and leaves its report.
+    pub fn deploy_for(&mut self, file: &Path, duration: &str, report: &Path) -> usize {
+        let report = report.to_str().expect("a UTF-8 report path");
+        self.deploy_bg(
+            file,
+            &["--duration", duration, "--report", report, "--quiet"],
+        )
+    }
+
     /// Waits for background deployment `i` to end; returns its output.
     pub fn wait(&mut self, i: usize, timeout: Duration) -> Output {
         let end = Instant::now() + timeout;
