@@ -215,6 +215,13 @@ pub struct Query {
     /// Also check the gripper and the held parcel against the arm's base, carousel, rocker
     /// and forearm (links on bodies 0–3; the held parcel also against the wrist housing).
     pub self_collision: bool,
+    /// Check the held parcel against the world's true-scene parcels (`false`: only against
+    /// the rest). A true-scene check whose parcels are pushed by the held one with physics
+    /// checks that pair where the physics had both ([`CollisionWorld::first_parcel_hit`]),
+    /// not where the robot's newer position puts the held one.
+    ///
+    /// [`CollisionWorld::first_parcel_hit`]: crate::CollisionWorld::first_parcel_hit
+    pub held_vs_parcels: bool,
 }
 
 impl Default for Query {
@@ -225,6 +232,7 @@ impl Default for Query {
             grasp_zone: None,
             padding: 0.0,
             self_collision: true,
+            held_vs_parcels: true,
         }
     }
 }
@@ -462,7 +470,13 @@ impl RobotCollider {
             let half = (held.size / 2.0).map(|v| (v + held.inflate).max(1e-6));
             let prim = Prim::Cuboid { half }.padded(pad);
             let pose = tool0 * self.tool.tcp * held.grip;
-            if let Some(obstacle) = world.first_hit(&prim, &pose, &no_skip, zone.as_ref()) {
+            let parcels = |k: ObstacleKind| matches!(k, ObstacleKind::Parcel(_));
+            let skip: &dyn Fn(ObstacleKind) -> bool = if query.held_vs_parcels {
+                &no_skip
+            } else {
+                &parcels
+            };
+            if let Some(obstacle) = world.first_hit(&prim, &pose, skip, zone.as_ref()) {
                 return Ok(Some(Contact {
                     part: RobotPart::Held,
                     obstacle,

@@ -268,6 +268,41 @@ impl CollisionWorld {
         None
     }
 
+    /// The first true-scene parcel ([`CollisionWorld::set_parcels`]) an oriented box of
+    /// `half_extents` at `pose` overlaps, if any. Allocation-free.
+    ///
+    /// ```
+    /// use kiste_collision_model::{CellGeometry, CollisionWorld, ObstacleKind};
+    /// use kiste_interfaces::{ParcelPose, Pose};
+    /// use nalgebra::{Isometry3, Vector3};
+    /// let cell = CellGeometry::load("../../configs/cells/reference-cell.ron").unwrap();
+    /// let mut world = CollisionWorld::new(cell);
+    /// let parcel = ParcelPose {
+    ///     id: 7,
+    ///     pose: Pose { x: 2.0, z: 0.2, ..Pose::IDENTITY },
+    ///     size: [0.3, 0.2, 0.2],
+    ///     mass: 1.0,
+    ///     ..ParcelPose::default()
+    /// };
+    /// world.set_parcel_poses(&[parcel]).unwrap();
+    /// let half = Vector3::new(0.1, 0.1, 0.1);
+    /// let beside = Isometry3::translation(2.0, 0.3, 0.2);
+    /// assert_eq!(world.first_parcel_hit(&beside, &half), None);
+    /// let overlapping = Isometry3::translation(2.0, 0.15, 0.2);
+    /// assert_eq!(world.first_parcel_hit(&overlapping, &half), Some(ObstacleKind::Parcel(7)));
+    /// ```
+    pub fn first_parcel_hit(
+        &self,
+        pose: &Isometry3<f64>,
+        half_extents: &Vector3<f64>,
+    ) -> Option<ObstacleKind> {
+        let prim = Prim::Cuboid {
+            half: half_extents.map(|v| v.max(MIN_SIZE)),
+        };
+        let others = |k: ObstacleKind| !matches!(k, ObstacleKind::Parcel(_));
+        self.first_hit(&prim, pose, &others, None)
+    }
+
     /// A zone (oriented box in the world) converted for contents tests.
     pub(crate) fn zone(&self, pose: &Isometry3<f64>, half_extents: &Vector3<f64>) -> Zone {
         let h = half_extents.map(|v| v.max(0.0) as f32);

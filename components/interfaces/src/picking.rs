@@ -269,6 +269,30 @@ wire_enum! {
     }
 }
 
+/// The pre-grasp distances a pick tries, shortest first (metres): `first`, then `first` more
+/// each time while at most `max`. The strategy (which drops a candidate without any free
+/// pre-grasp) and the planner (which approaches from the first one it can reach) try the same.
+///
+/// A parcel in a pit of taller neighbours has its short pre-grasp between their columns, where
+/// the padded free-space motion cannot end; a longer one lies above them, and the straight
+/// approach goes down into the pit.
+///
+/// ```
+/// use kiste_interfaces::picking::approach_distances;
+/// let d: Vec<f64> = approach_distances(0.15, 0.45).collect();
+/// assert_eq!(d.len(), 3);
+/// assert!((d[2] - 0.45).abs() < 1e-12);
+/// assert_eq!(approach_distances(0.15, 0.0).count(), 1);
+/// ```
+pub fn approach_distances(first: f64, max: f64) -> impl Iterator<Item = f64> {
+    let n = if first > 0.0 && max > first {
+        ((max / first) + 1e-9).floor() as usize
+    } else {
+        1
+    };
+    (1..=n.min(16)).map(move |k| first * k as f64)
+}
+
 /// One waypoint of a planned pick.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]

@@ -47,12 +47,18 @@ pub struct PlannerConfig {
     /// Pre-grasp distance back along the grasp's −z, and the straight retreat after placing
     /// (m).
     pub approach_distance: f64,
+    /// Longest pre-grasp distance tried when the shorter ones (multiples of
+    /// `approach_distance`) are blocked; 0 = only `approach_distance` (m).
+    pub max_approach_distance: f64,
     /// Straight lift after gripping: the TCP ends this far above the grasp (m).
     pub lift_height: f64,
     /// First part of the lift back out along the cup's axis, then straight up (m).
     pub lift_out: f64,
     /// A box higher than the grasped face this close to its flat top refuses the lift (m).
     pub lift_guard: f64,
+    /// Neighbours reaching this far over the held parcel's edge are pushed aside by the
+    /// lift, not obstacles to it (m).
+    pub push_margin: f64,
     /// Height of the transfer's goal above the place pose (m).
     pub above_drop: f64,
     /// Gap between the held parcel and the drop-off table at the place pose (m).
@@ -115,9 +121,11 @@ impl Default for PlannerConfig {
             robot: String::new(),
             gripper: ToolConfig::default(),
             approach_distance: p.approach_distance,
+            max_approach_distance: p.max_approach_distance,
             lift_height: p.lift_height,
             lift_out: p.lift_out,
             lift_guard: p.lift_guard,
+            push_margin: p.push_margin,
             above_drop: p.above_drop,
             place_clearance: p.place_clearance,
             cartesian_step: p.cartesian_step,
@@ -157,9 +165,11 @@ impl PlannerConfig {
             .map_err(|(field, reason)| ConfigError::new(field, reason))?;
         Ok(PickParams {
             approach_distance: self.approach_distance,
+            max_approach_distance: self.max_approach_distance,
             lift_height: self.lift_height,
             lift_out: self.lift_out,
             lift_guard: self.lift_guard,
+            push_margin: self.push_margin,
             above_drop: self.above_drop,
             place_clearance: self.place_clearance,
             cartesian_step: self.cartesian_step,
@@ -217,9 +227,11 @@ impl PlannerConfig {
             .build("gripper")
             .map_err(|e| ConfigError::new("gripper", e.to_string()))?;
         positive("approach_distance", self.approach_distance)?;
+        non_negative("max_approach_distance", self.max_approach_distance)?;
         positive("lift_height", self.lift_height)?;
         non_negative("lift_out", self.lift_out)?;
         non_negative("lift_guard", self.lift_guard)?;
+        non_negative("push_margin", self.push_margin)?;
         non_negative("above_drop", self.above_drop)?;
         non_negative("place_clearance", self.place_clearance)?;
         positive("cartesian_step", self.cartesian_step)?;

@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use kiste_collision_model::{CollisionError, CollisionWorld, HeldParcel, Query, RobotCollider};
 use kiste_interfaces::picking::{
-    CollisionBox, GraspCandidate, GraspKind, PickSegment, PlanWaypoint,
+    CollisionBox, GraspCandidate, GraspKind, PickSegment, PlanWaypoint, approach_distances,
 };
 use kiste_robot_model::{Joints, RobotModel};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -36,6 +36,9 @@ pub struct PickParams {
     /// Pre-grasp distance back along the grasp's −z, and the straight retreat after placing
     /// (m).
     pub approach_distance: f64,
+    /// Longest pre-grasp distance tried when the shorter ones are blocked
+    /// ([`approach_distances`]; at most `approach_distance` = only that one), m.
+    pub max_approach_distance: f64,
     /// Straight lift after gripping: the TCP ends this far above the grasp (m).
     pub lift_height: f64,
     /// The lift's first part: this far back out along the cup's axis, then straight up (m;
@@ -77,6 +80,12 @@ pub struct PickParams {
     /// A snapshot box higher than the grasped face within this distance of its flat top
     /// refuses the lift (m; 0 = no such check): it may rest on the parcel's hidden edge.
     pub lift_guard: f64,
+    /// The flat top's footprint is shrunk by this much on every side for the lift's check
+    /// (m): a loose neighbour reaching that far over the parcel's edge, where a top-down scan
+    /// cannot tell it from the parcel's own side, is pushed aside as the parcel rises (the
+    /// simulated scene does that with physics; the simulated robot counts it as a collision
+    /// only if the neighbour cannot give way).
+    pub push_margin: f64,
     /// Flat-top tolerance when growing the parcel footprint over snapshot boxes (m).
     pub surface_tolerance: f64,
     /// How much the snapshot's boxes are grown sideways and upwards (the collision model's
@@ -102,9 +111,11 @@ impl Default for PickParams {
     fn default() -> Self {
         PickParams {
             approach_distance: 0.15,
+            max_approach_distance: 0.0,
             lift_height: 0.5,
             lift_out: 0.0,
             lift_guard: 0.0,
+            push_margin: 0.0,
             above_drop: 0.3,
             place_clearance: 0.03,
             cartesian_step: 0.03,
@@ -211,6 +222,9 @@ pub struct HeldEstimate {
     /// For the straight lift out of the pile: the flat top found under the cup, 5 mm
     /// tolerance for the contacts of a settled pile.
     pub lift: HeldParcel,
+    /// For the straight lift against the static cell: the flat top as for `lift`, but not
+    /// shrunk by `push_margin` (a wall is not pushed aside).
+    pub lift_static: HeldParcel,
     /// For the transfer and the place: at least `min_parcel_footprint` around the grasp
     /// point.
     pub carry: HeldParcel,
@@ -433,7 +447,7 @@ impl PickPlanner {
         from: &Joints,
         a: &Isometry3<f64>,
         b: &Isometry3<f64>,
-        checker: &Checker<'_>,
+        checker: &dyn StateValidity,
     ) -> Option<Vec<Joints>> {
         let dist = (b.translation.vector - a.translation.vector).norm();
         let angle = a.rotation.angle_to(&b.rotation);
@@ -684,19 +698,24 @@ impl PickPlanner {
         };
         // Lifted straight up out of a settled pile, the parcel is the flat top found, less
         // the snapshot margin by which its own boxes and its neighbours' boxes are grown.
-        let shrink = 2.0 * p.snapshot_margin;
+        // Loose neighbours reaching `push_margin` over its edge are pushed aside.
         let lift_h = p.lift_depth.min(height);
-        let mut lift = HeldParcel::from_poses(
-            grasp,
-            &placed(lo, hi, g.z - lift_h / 2.0),
-            Vector3::new(
-                (hi[0] - lo[0] - 2.0 * shrink).max(0.02),
-                (hi[1] - lo[1] - 2.0 * shrink).max(0.02),
-                lift_h,
-            ),
-        );
-        // Tolerate the millimetre contacts with neighbours of a parcel in a settled pile.
-        lift.inflate = -0.005;
+        let flat_top = |shrink: f64| {
+            let mut held = HeldParcel::from_poses(
+                grasp,
+                &placed(lo, hi, g.z - lift_h / 2.0),
+                Vector3::new(
+                    (hi[0] - lo[0] - 2.0 * shrink).max(0.02),
+                    (hi[1] - lo[1] - 2.0 * shrink).max(0.02),
+                    lift_h,
+                ),
+            );
+            // Tolerate the millimetre contacts with neighbours of a parcel in a settled pile.
+            held.inflate = -0.005;
+            held
+        };
+        let lift = flat_top(2.0 * p.snapshot_margin + p.push_margin);
+        let lift_static = flat_top(2.0 * p.snapshot_margin);
         // Carried, it is at least `min_parcel_footprint` around the grasp point (a coarse
         // snapshot or a tilted top can hide part of the parcel; carrying a parcel larger
         // than assumed into a wall is worse than a detour), at most the largest footprint.
@@ -722,6 +741,7 @@ impl PickPlanner {
         };
         HeldEstimate {
             lift,
+            lift_static,
             carry,
             own,
             below,
@@ -841,29 +861,32 @@ impl PickPlanner {
         let mut approach = None;
         let debug = tracing::enabled!(tracing::Level::DEBUG);
         let mut why: Vec<String> = Vec::new();
-        'turns: for &turn in turns {
-            let g = grasp * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn);
-            let pre = g * Translation3::new(0.0, 0.0, -p.approach_distance);
-            for q_pre in self.ik_sorted(&pre, &seed).into_iter().take(p.ik_attempts) {
-                if !free.is_free(&q_pre) {
+        // Shortest pre-grasp first; a longer one lies above a pit's taller neighbours.
+        'distances: for d in approach_distances(p.approach_distance, p.max_approach_distance) {
+            for &turn in turns {
+                let g = grasp * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn);
+                let pre = g * Translation3::new(0.0, 0.0, -d);
+                for q_pre in self.ik_sorted(&pre, &seed).into_iter().take(p.ik_attempts) {
+                    if !free.is_free(&q_pre) {
+                        if debug {
+                            why.push(format!(
+                                "{d:.2} m turn {turn:.2} pre-grasp: {}",
+                                self.explain_at(&q_pre, &free, &[])
+                            ));
+                        }
+                        continue;
+                    }
+                    if let Some(line) = self.straight(&q_pre, &pre, &g, &touching) {
+                        approach = Some((g, q_pre, line));
+                        break 'distances;
+                    }
                     if debug {
                         why.push(format!(
-                            "turn {turn:.2} pre-grasp: {}",
-                            self.explain_at(&q_pre, &free, &[])
+                            "{d:.2} m turn {turn:.2} approach: {}",
+                            self.explain_straight(&q_pre, &pre, &g, &touching, &own)
+                                .unwrap_or_default()
                         ));
                     }
-                    continue;
-                }
-                if let Some(line) = self.straight(&q_pre, &pre, &g, &touching) {
-                    approach = Some((g, q_pre, line));
-                    break 'turns;
-                }
-                if debug {
-                    why.push(format!(
-                        "turn {turn:.2} approach: {}",
-                        self.explain_straight(&q_pre, &pre, &g, &touching, &own)
-                            .unwrap_or_default()
-                    ));
                 }
             }
         }
@@ -954,6 +977,14 @@ impl PickPlanner {
             world: &static_world,
             query: Query::holding(reach),
         };
+        // The straight lift: the flat top less `push_margin` against the parcels, the whole
+        // flat top against the walls.
+        let holding_walls = Checker {
+            robot: &self.robot,
+            world: &static_world,
+            query: Query::holding(est.lift_static),
+        };
+        let lifting = Both(&holding, &holding_walls);
         let mut distances = vec![p.lift_out];
         if p.lift_out > 0.0 {
             distances.push(0.0);
@@ -964,12 +995,12 @@ impl PickPlanner {
             let lifted = Translation3::new(0.0, 0.0, rise) * out;
             let mut line = if d > 0.0 {
                 self.straight(&q_grasp, &grasp, &out, &holding_static)?;
-                self.straight(&q_grasp, &grasp, &out, &holding)?
+                self.straight(&q_grasp, &grasp, &out, &lifting)?
             } else {
                 Vec::new()
             };
             let q_out = line.last().copied().unwrap_or(q_grasp);
-            line.extend(self.straight(&q_out, &out, &lifted, &holding)?);
+            line.extend(self.straight(&q_out, &out, &lifted, &lifting)?);
             Some(line)
         });
         let out = grasp * Translation3::new(0.0, 0.0, -p.lift_out);
@@ -1154,7 +1185,7 @@ impl PickPlanner {
         // trajectory through it is free, checked as in its part of the plan
         // ([`crate::execution`]), else stopping at each of its waypoints (straight joint-space
         // lines).
-        let lift_validity = Both(&holding, &holding_static);
+        let lift_validity = Both(&lifting, &holding_static);
         let parts: [(PickSegment, Joints, &[Joints], &dyn StateValidity); 7] = [
             (PickSegment::Approach, a[0], &a, approach_checker),
             (PickSegment::Approach, q_pre, &approach_line, &touching),

@@ -366,3 +366,71 @@ fn a_tilted_top_is_followed_to_its_low_edge_and_lower_neighbours_are_below_it() 
         );
     assert!(planner.estimate_parcel(&level).own.len() < 6);
 }
+
+#[test]
+fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
+    use kiste_interfaces::picking::CollisionBox;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+    let cell = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/cells/reference-cell.ron"
+    ));
+    let desc = kiste_scene::CellDescription::load(&cell).unwrap();
+    // A 30 x 20 cm flat top at 0.6 m with a taller neighbour in a 4 x 4 cm notch at its
+    // corner (a neighbour reaching over the parcel's edge): the flat top's footprint
+    // overlaps it.
+    let boxes = [
+        CollisionBox {
+            min: [-0.15, -0.1, 0.02],
+            max: [0.11, 0.1, 0.6],
+        },
+        CollisionBox {
+            min: [0.11, -0.1, 0.02],
+            max: [0.15, 0.06, 0.6],
+        },
+        CollisionBox {
+            min: [0.11, 0.06, 0.02],
+            max: [0.15, 0.1, 0.75],
+        },
+    ];
+    let plan_with = |push_margin: f64| {
+        let mut planner = kiste_planner::PickPlanner::for_cell(
+            &desc,
+            ToolGeometry::suction_cup_60(),
+            PickParams {
+                push_margin,
+                ..PickParams::default()
+            },
+        )
+        .unwrap();
+        planner.set_snapshot_boxes(&boxes);
+        let container = *planner.world().container_pose();
+        let grasp = container
+            * Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, 0.6),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            );
+        let candidate = GraspCandidate {
+            pose: kiste_scene::component::pose_to_msg(&grasp),
+            ..GraspCandidate::default()
+        };
+        let scan = planner.params().scan_pose;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        planner.plan(
+            &scan,
+            &[candidate],
+            Instant::now() + Duration::from_secs(20),
+            &mut rng,
+        )
+    };
+    let refused = plan_with(0.0).expect_err("the neighbour blocks the lift");
+    assert!(
+        matches!(
+            refused.reasons[..],
+            [(0, kiste_planner::CandidateFailure::NoLift)]
+        ),
+        "{:?}",
+        refused.reasons
+    );
+    plan_with(0.03).unwrap_or_else(|f| panic!("pushed aside, the pick plans: {:?}", f.reasons));
+}

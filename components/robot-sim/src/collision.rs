@@ -25,12 +25,12 @@
 //! ```
 
 use kiste_collision_model::{
-    CellGeometry, CollisionWorld, Contact, HeldParcel, Query, RobotCollider, ToolConfig,
+    CellGeometry, CollisionWorld, Contact, HeldParcel, Query, RobotCollider, RobotPart, ToolConfig,
 };
 use kiste_interfaces::{Joints, NO_PARCEL, ParcelPose, SceneStateHeader};
 use kiste_realtime::ConfigError;
 use kiste_scene::component::pose_from_msg as pose;
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Configuration of the independent collision check (`collision` in the robot-sim config).
@@ -102,6 +102,9 @@ pub struct CollisionMonitor {
     robot: RobotCollider,
     query: Query,
     held_inflate: f64,
+    /// The held parcel where the sample has it (pose, inflated half extents): checked there
+    /// against the other parcels, which the scene pushes with physics from that pose.
+    held_in_sample: Option<(Isometry3<f64>, Vector3<f64>)>,
     collisions: u64,
     colliding_cycles: u64,
     contact: Option<Contact>,
@@ -131,9 +134,11 @@ impl CollisionMonitor {
             robot,
             query: Query {
                 tool_tip_clearance: config.tool_tip_clearance,
+                held_vs_parcels: false,
                 ..Query::default()
             },
             held_inflate: config.held_inflate,
+            held_in_sample: None,
             collisions: 0,
             colliding_cycles: 0,
             contact: None,
@@ -175,6 +180,7 @@ impl CollisionMonitor {
             self.world.set_container_pose(&container);
         }
         self.query.held = None;
+        self.held_in_sample = None;
         if header.attached != NO_PARCEL {
             let tcp = pose(&header.gripper_pose).ok_or("gripper_pose is not finite")?;
             if let Some(p) = parcels.iter().find(|p| p.id == header.attached) {
@@ -182,6 +188,8 @@ impl CollisionMonitor {
                 let mut held = HeldParcel::from_poses(&tcp, &at, Vector3::from(p.size));
                 held.inflate = self.held_inflate;
                 self.query.held = Some(held);
+                let half = (Vector3::from(p.size) / 2.0).map(|v| (v + self.held_inflate).max(0.0));
+                self.held_in_sample = Some((at, half));
             }
         }
         self.version = Some(header.version);
@@ -192,11 +200,22 @@ impl CollisionMonitor {
     /// colliding cycle after a free one), and counts it.
     pub fn check(&mut self, q: &Joints) -> Option<Contact> {
         // A non-finite position is the limit check's business, not a collision.
+        // The robot and the held parcel at `q` against everything but the parcels; the held
+        // parcel against the parcels where the scene's physics had both (the parcels it
+        // pushes follow the sample, not the robot's newer position).
         let contact = self
             .robot
             .first_collision(&self.world, q, &self.query)
             .ok()
-            .flatten();
+            .flatten()
+            .or_else(|| {
+                let (at, half) = self.held_in_sample?;
+                let obstacle = self.world.first_parcel_hit(&at, &half)?;
+                Some(Contact {
+                    part: RobotPart::Held,
+                    obstacle,
+                })
+            });
         let started = contact.is_some() && self.contact.is_none();
         if contact.is_some() {
             self.colliding_cycles += 1;
@@ -334,6 +353,53 @@ mod tests {
         let c = m.check(&upright);
         assert!(!m.in_collision(), "{:?}", c.map(|c| m.describe(&c)));
         assert_eq!(m.collisions(), 1);
+    }
+
+    #[test]
+    fn the_held_parcel_meets_the_other_parcels_where_the_sample_has_it() {
+        let mut m = monitor();
+        let upright = [0.0, -FRAC_PI_2, FRAC_PI_2, 0.0, 0.0, 0.0];
+        let tcp = m.robot.tcp(&upright);
+        // Held in front of the cup (the tool points along +x here), and a neighbour 2 mm
+        // below it in the same sample.
+        let centre = tcp.translation.vector + tcp.rotation * Vector3::z() * 0.15;
+        let at = |z: f64, flags: u32, id: u32| ParcelPose {
+            id,
+            flags,
+            size: [0.3, 0.3, 0.3],
+            mass: 1.0,
+            pose: Pose {
+                x: centre.x,
+                y: centre.y,
+                z,
+                ..Pose::IDENTITY
+            },
+        };
+        let held = at(centre.z, parcel_flags::ATTACHED, 7);
+        m.apply_world(
+            &header_holding(1, &tcp),
+            &[held, at(centre.z - 0.302, 0, 8)],
+        )
+        .unwrap();
+        // The robot moved on since the sample, 4 cm down towards the neighbour: the scene
+        // pushes the neighbour from where the sample has the held parcel, so that is where
+        // the pair is checked, and they do not overlap.
+        let on = [0.0, -FRAC_PI_2 + 0.02, FRAC_PI_2, 0.0, 0.0, 0.0];
+        assert!(tcp.translation.z - m.robot.tcp(&on).translation.z > 0.03);
+        let c = m.check(&on);
+        assert!(c.is_none(), "{:?}", c.map(|c| m.describe(&c)));
+        // Overlapping by 2 cm in the sample itself: a collision of the held parcel.
+        m.apply_world(&header_holding(2, &tcp), &[held, at(centre.z - 0.28, 0, 8)])
+            .unwrap();
+        let c = m.check(&on).expect("the sample's parcels overlap");
+        assert_eq!(c.part, RobotPart::Held);
+        assert!(m.describe(&c).contains("parcel 8"), "{}", m.describe(&c));
+    }
+
+    fn header_holding(version: u64, tcp: &Isometry3<f64>) -> SceneStateHeader {
+        let mut h = header(version, 7);
+        h.gripper_pose = msg(tcp);
+        h
     }
 
     #[test]

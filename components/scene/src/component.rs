@@ -72,7 +72,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{CellDescription, Contents, GeneratorConfig, PoseConfig};
 use crate::error::SceneError;
 use crate::geometry::Solid;
-use crate::scene::{Parcel, ParcelId, ParcelState, ReleaseMode, Scene, Truth};
+use crate::scene::{Parcel, ParcelId, ParcelState, Pushing, ReleaseMode, Scene, Truth};
 
 // ---------------------------------------------------------------------------------------------
 // Pose conversions between the wire type and nalgebra
@@ -575,14 +575,18 @@ struct Held {
 }
 
 /// The world owner: the scene plus the gripper's grip on it and a version counter.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct SimWorld {
     scene: Scene,
     gripper: GripperModel,
     settle_after_lift: f64,
     version: u64,
     held: Option<Held>,
+    /// The lift's physics, from the first move of a held parcel until the pile settles.
+    pushing: Option<Pushing>,
     tcp: Option<Isometry3<f64>>,
+    /// Stamp of the last gripper update, nanoseconds.
+    stamp_ns: Option<u64>,
     /// The vacuum has been on without a seal (reported when it goes off).
     unsealed_vacuum: bool,
 }
@@ -597,7 +601,9 @@ impl SimWorld {
             settle_after_lift,
             version: 1,
             held: None,
+            pushing: None,
             tcp: None,
+            stamp_ns: None,
             unsealed_vacuum: false,
         }
     }
@@ -646,19 +652,41 @@ impl SimWorld {
         Ok(self.scene.parcels().len())
     }
 
-    /// Follows the gripper: the TCP pose in the world and the robot's vacuum signals.
-    ///
-    /// Not holding: with the vacuum on (and built up, if the model requires it) and the cup
-    /// sealed on a parcel's top face, that parcel is attached. Holding: the parcel moves with
-    /// the TCP; once it rose `settle_after_lift` the others settle; when the vacuum goes off
-    /// (or loses vacuum-ok) the parcel is released, removed over the drop-off zone, dropped
-    /// (and the pile settled) anywhere else.
+    /// Follows the gripper: the TCP pose in the world and the robot's vacuum signals, one
+    /// physics step after the last update ([`SimWorld::update_gripper_at`] with the time).
     pub fn update_gripper(
         &mut self,
         tcp: &Isometry3<f64>,
         vacuum_on: bool,
         vacuum_ok: bool,
     ) -> Result<GripperStep, SceneError> {
+        self.update_gripper_at(None, tcp, vacuum_on, vacuum_ok)
+    }
+
+    /// Follows the gripper: the TCP pose in the world at `stamp_ns` and the robot's vacuum
+    /// signals.
+    ///
+    /// Not holding: with the vacuum on (and built up, if the model requires it) and the cup
+    /// sealed on a parcel's face, that parcel is attached. Holding: the parcel moves with
+    /// the TCP, pushing the free parcels it touches with physics over the time since the
+    /// last update ([`Scene::move_gripper_pushing`]); once it rose `settle_after_lift` the
+    /// others settle and it moves without physics; when the vacuum goes off (or loses
+    /// vacuum-ok) the parcel is released, removed over the drop-off zone, dropped (and the
+    /// pile settled) anywhere else.
+    pub fn update_gripper_at(
+        &mut self,
+        stamp_ns: Option<u64>,
+        tcp: &Isometry3<f64>,
+        vacuum_on: bool,
+        vacuum_ok: bool,
+    ) -> Result<GripperStep, SceneError> {
+        let dt = match (stamp_ns, self.stamp_ns) {
+            (Some(now), Some(last)) if now > last => (now - last) as f64 * 1e-9,
+            _ => 0.0,
+        };
+        if stamp_ns.is_some() {
+            self.stamp_ns = stamp_ns;
+        }
         if !finite_pose(tcp) {
             return Err(SceneError::Invalid {
                 field: "gripper_pose".into(),
@@ -718,7 +746,13 @@ impl SimWorld {
             }
             Some(mut held) => {
                 if moved_tcp {
-                    self.scene.move_gripper(tcp)?;
+                    if !held.settled_after_lift && self.pushing.is_none() {
+                        self.pushing = self.scene.start_pushing();
+                    }
+                    match self.pushing.as_mut() {
+                        Some(pushing) => self.scene.move_gripper_pushing(pushing, tcp, dt)?,
+                        None => self.scene.move_gripper(tcp)?,
+                    }
                     step.moved = true;
                     self.version += 1;
                 }
@@ -734,17 +768,20 @@ impl SimWorld {
                     };
                     self.scene.release(held.id, mode)?;
                     self.held = None;
+                    self.pushing = None;
                     self.version += 1;
-                    if over_drop_off {
-                        step.events.push(WorldEvent::Removed(held.id));
+                    // Removed, the parcel may leave a neighbour that leaned on it (pushed up
+                    // during the lift) without support; dropped, it falls itself.
+                    step.events.push(if over_drop_off {
+                        WorldEvent::Removed(held.id)
                     } else {
-                        step.events.push(WorldEvent::Dropped(held.id));
-                        let r = self.scene.settle();
-                        step.events.push(WorldEvent::Settled {
-                            steps: r.steps,
-                            at_rest: r.at_rest,
-                        });
-                    }
+                        WorldEvent::Dropped(held.id)
+                    });
+                    let r = self.scene.settle();
+                    step.events.push(WorldEvent::Settled {
+                        steps: r.steps,
+                        at_rest: r.at_rest,
+                    });
                     return Ok(step);
                 }
                 step.sealed_on = Some(held.id);
@@ -754,6 +791,7 @@ impl SimWorld {
                     .map(|p| p.pose.translation.vector.z - held.grasp_at.z)
                     .unwrap_or(0.0);
                 if !held.settled_after_lift && lifted >= self.settle_after_lift {
+                    self.pushing = None;
                     let r = self.scene.settle();
                     held.settled_after_lift = true;
                     self.held = Some(held);
@@ -1157,7 +1195,12 @@ impl Component for SceneComponent {
                 Some(flange) => {
                     let tcp = flange * self.gripper.tool;
                     let step = world
-                        .update_gripper(&tcp, state.vacuum_on != 0, state.vacuum_ok != 0)
+                        .update_gripper_at(
+                            Some(state.stamp_ns),
+                            &tcp,
+                            state.vacuum_on != 0,
+                            state.vacuum_ok != 0,
+                        )
                         .map_err(|e| ComponentError::new(format!("gripper: {e}")))?;
                     let held = world.held();
                     let contact = GripperContact {
@@ -1390,7 +1433,13 @@ mod tests {
         let step = world
             .update_gripper(&down_at(0.2, -1.9, 1.1), false, false)
             .unwrap();
-        assert_eq!(step.events, vec![WorldEvent::Removed(low)]);
+        assert!(
+            matches!(
+                step.events[..],
+                [WorldEvent::Removed(id), WorldEvent::Settled { at_rest: true, .. }] if id == low
+            ),
+            "{step:?}"
+        );
         assert!(world.version() > before);
         assert_eq!(world.held(), None);
         let truth = world.truth();
@@ -1400,6 +1449,84 @@ mod tests {
         let header = world.header(5);
         assert_eq!((header.parcels, header.removed), (1, 1));
         assert_eq!(header.attached, NO_PARCEL);
+    }
+
+    /// Penetration depth of two parcels (m; 0 when apart or touching).
+    fn penetration(a: &Parcel, b: &Parcel) -> f64 {
+        use crate::convert::{to_pose, to_vector};
+        let ca = parry3d::shape::Cuboid::new(to_vector(&(a.size / 2.0)));
+        let cb = parry3d::shape::Cuboid::new(to_vector(&(b.size / 2.0)));
+        parry3d::query::contact(&to_pose(&a.pose), &ca, &to_pose(&b.pose), &cb, 0.0)
+            .unwrap()
+            .map(|c| (-c.dist as f64).max(0.0))
+            .unwrap_or(0.0)
+    }
+
+    #[test]
+    fn a_lifted_parcel_pushes_a_neighbour_resting_on_its_edge_aside() {
+        // `low` and `support` on the floor 10 cm apart; `bridge` across the gap, 5 cm over
+        // `low`'s edge.
+        let mut scene = empty_cell();
+        let low = scene
+            .add_parcel(
+                Vector3::new(0.4, 0.3, 0.2),
+                5.0,
+                Isometry3::translation(2.0, 0.0, 0.12),
+            )
+            .unwrap();
+        scene
+            .add_parcel(
+                Vector3::new(0.3, 0.3, 0.2),
+                5.0,
+                Isometry3::translation(2.0, -0.4, 0.12),
+            )
+            .unwrap();
+        let bridge = scene
+            .add_parcel(
+                Vector3::new(0.3, 0.2, 0.1),
+                2.0,
+                Isometry3::translation(2.0, -0.2, 0.275),
+            )
+            .unwrap();
+        assert!(scene.settle().at_rest);
+        let before = *scene.parcel(bridge).unwrap();
+        assert!(before.pose.translation.z > 0.25, "the bridge rests on both");
+
+        // Without physics the lifted parcel passes through the bridge: what the test is
+        // about can happen.
+        let mut teleported = scene.clone();
+        let grip = down_at(2.0, 0.05, 0.22);
+        teleported.attach(low, &grip).unwrap();
+        teleported.move_gripper(&down_at(2.0, 0.05, 0.27)).unwrap();
+        let (l, b) = (
+            teleported.parcel(low).unwrap(),
+            teleported.parcel(bridge).unwrap(),
+        );
+        assert!(penetration(l, b) > 0.02, "{}", penetration(l, b));
+
+        // With physics (lifted 1 cm per 12 ms cycle), the bridge is pushed up and aside.
+        let mut world = SimWorld::new(scene, GripperModel::default(), 0.3);
+        let mut stamp = 1_000_000_000u64;
+        let step = world
+            .update_gripper_at(Some(stamp), &grip, true, true)
+            .unwrap();
+        assert_eq!(step.events, vec![WorldEvent::Attached(low)]);
+        let mut deepest: f64 = 0.0;
+        for i in 1..=25 {
+            stamp += 12_000_000;
+            let at = down_at(2.0, 0.05, 0.22 + 0.01 * i as f64);
+            world
+                .update_gripper_at(Some(stamp), &at, true, true)
+                .unwrap();
+            let scene = world.scene();
+            let (l, b) = (scene.parcel(low).unwrap(), scene.parcel(bridge).unwrap());
+            deepest = deepest.max(penetration(l, b));
+        }
+        assert!(deepest < 0.005, "the bridge overlapped by {deepest} m");
+        let after = world.scene().parcel(bridge).unwrap();
+        let moved = (after.pose.translation.vector - before.pose.translation.vector).norm()
+            + after.pose.rotation.angle_to(&before.pose.rotation);
+        assert!(moved > 0.01, "the bridge was not pushed ({moved})");
     }
 
     #[test]

@@ -47,6 +47,9 @@ impl SettleReport {
 pub(crate) enum BodyRef {
     Dynamic(RigidBodyHandle),
     Fixed(ColliderHandle),
+    /// A body moved by the caller ([`Simulation::move_kinematic`]) that pushes the dynamic
+    /// ones out of its way.
+    Kinematic(RigidBodyHandle),
 }
 
 /// A rapier world holding the static cell and some parcels.
@@ -129,10 +132,46 @@ impl Simulation {
         }
     }
 
+    /// Adds an attached parcel as a kinematic body: moved with [`Simulation::move_kinematic`],
+    /// it pushes the free parcels it touches (a parcel lifted out of the pile).
+    pub(crate) fn add_kinematic_parcel(&mut self, p: &Parcel) -> BodyRef {
+        let h = p.size / 2.0;
+        let collider = ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
+            .friction(self.config.friction as f32)
+            .restitution(self.config.restitution as f32);
+        let body = RigidBodyBuilder::kinematic_position_based().pose(to_pose(&p.pose));
+        let (handle, _) = self.world.insert(body, collider);
+        BodyRef::Kinematic(handle)
+    }
+
+    /// Moves a kinematic body from where it is to `to` over `steps` physics steps (at least
+    /// one), interpolated, so the bodies it pushes see a velocity rather than a jump.
+    pub(crate) fn move_kinematic(&mut self, r: BodyRef, to: &Isometry3<f64>, steps: usize) {
+        let BodyRef::Kinematic(h) = r else {
+            return;
+        };
+        let from = to_isometry(self.world.bodies[h].position());
+        let steps = steps.max(1);
+        for i in 1..=steps {
+            let t = i as f64 / steps as f64;
+            // A half turn in one update has no unique interpolation: jump then.
+            let pose = from.try_lerp_slerp(to, t, 1e-9).unwrap_or(*to);
+            self.world.bodies[h].set_next_kinematic_position(to_pose(&pose));
+            self.world.step();
+        }
+    }
+
+    /// The physics time step, seconds.
+    pub(crate) fn time_step(&self) -> f64 {
+        self.config.time_step
+    }
+
     /// The current pose of a parcel.
     pub(crate) fn pose(&self, r: BodyRef) -> Isometry3<f64> {
         match r {
-            BodyRef::Dynamic(h) => to_isometry(self.world.bodies[h].position()),
+            BodyRef::Dynamic(h) | BodyRef::Kinematic(h) => {
+                to_isometry(self.world.bodies[h].position())
+            }
             BodyRef::Fixed(h) => to_isometry(self.world.colliders[h].position()),
         }
     }

@@ -114,6 +114,27 @@ pub struct Truth {
     pub removed: usize,
 }
 
+/// Most physics steps one [`Scene::move_gripper_pushing`] takes (a longer gap between two
+/// gripper poses is covered in this many steps).
+const MAX_PUSH_STEPS: usize = 10;
+
+/// The physics of a lift in progress ([`Scene::start_pushing`]): the held parcel as a
+/// kinematic body, the free parcels as dynamic ones.
+pub struct Pushing {
+    sim: physics::Simulation,
+    held: (ParcelId, physics::BodyRef),
+    free: Vec<(ParcelId, physics::BodyRef)>,
+}
+
+impl fmt::Debug for Pushing {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Pushing")
+            .field("held", &self.held.0)
+            .field("free", &self.free.len())
+            .finish()
+    }
+}
+
 /// The simulated cell.
 ///
 /// A plain value (`Clone`); the physics world exists only during `settle`/`generate`, so a
@@ -438,6 +459,76 @@ impl Scene {
         self.removed.push(p);
         self.rebuild();
         Ok(p)
+    }
+
+    /// Starts physics for lifting the attached parcel out of the pile: it becomes a kinematic
+    /// body that pushes the free parcels it touches ([`Scene::move_gripper_pushing`]). `None`
+    /// while nothing is attached.
+    ///
+    /// A parcel in a settled pile touches its neighbours, and one may rest on its edge where no
+    /// scan sees it; lifted as a teleported box it would pass through them. Real parcels are
+    /// pushed aside; a neighbour that cannot give way (wedged against a wall) still overlaps
+    /// the lifted parcel, and that is what the simulated robot counts as a collision.
+    pub fn start_pushing(&self) -> Option<Pushing> {
+        let held = self.parcels.iter().find(|p| p.is_attached())?;
+        let mut sim = physics::Simulation::new(&self.statics, &self.desc.physics);
+        let held_ref = sim.add_kinematic_parcel(held);
+        let free = self
+            .parcels
+            .iter()
+            .filter(|p| !p.is_attached())
+            .map(|p| (p.id, sim.add_parcel(p)))
+            .collect();
+        Some(Pushing {
+            sim,
+            held: (held.id, held_ref),
+            free,
+        })
+    }
+
+    /// Moves the gripper as [`Scene::move_gripper`] does, with physics over `dt` seconds (at
+    /// least one physics step): the attached parcel moves as a kinematic body of `pushing`
+    /// and the free parcels take the poses the physics gives them. A `pushing` started for a
+    /// parcel that is no longer attached moves nothing but the gripper.
+    pub fn move_gripper_pushing(
+        &mut self,
+        pushing: &mut Pushing,
+        gripper_pose: &Isometry3<f64>,
+        dt: f64,
+    ) -> Result<(), SceneError> {
+        check_pose("gripper_pose", gripper_pose)?;
+        self.gripper = Some(*gripper_pose);
+        let (held_id, held_ref) = pushing.held;
+        let Some(held) = self
+            .parcels
+            .iter_mut()
+            .find(|p| p.id == held_id && p.is_attached())
+        else {
+            return Ok(());
+        };
+        let ParcelState::Attached { grip } = held.state else {
+            return Ok(());
+        };
+        held.pose = gripper_pose * grip;
+        let target = held.pose;
+        let step = pushing.sim.time_step();
+        let steps = if dt.is_finite() && dt > 0.0 {
+            ((dt / step).round() as usize).clamp(1, MAX_PUSH_STEPS)
+        } else {
+            1
+        };
+        pushing.sim.move_kinematic(held_ref, &target, steps);
+        for &(id, r) in &pushing.free {
+            if let Some(p) = self
+                .parcels
+                .iter_mut()
+                .find(|p| p.id == id && !p.is_attached())
+            {
+                p.pose = pushing.sim.pose(r);
+            }
+        }
+        self.rebuild();
+        Ok(())
     }
 
     /// Lets the free parcels settle with physics until at rest (or the step limit); attached

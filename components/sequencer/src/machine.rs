@@ -836,6 +836,14 @@ impl Sequencer {
                             a.grasp.mse_m2,
                             a.grasp.coverage
                         );
+                        // Where the robot is against where the approach ends (joints).
+                        if let (Some(r), Some(end)) = (self.robot, self.segments.approach.last()) {
+                            tracing::info!(
+                                "robot at {:.3?}, the approach ends at {:.3?}",
+                                r.position,
+                                end.position
+                            );
+                        }
                     }
                     self.fail(PickFailure::NoVacuum, now);
                     // Back out along the approach, in reverse, to where it started.

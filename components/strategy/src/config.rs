@@ -28,6 +28,10 @@ pub struct StrategyConfig {
     pub approach_direction: [f64; 3],
     /// The pre-grasp pose lies this far back along the approach axis (−z of the grasp), m.
     pub pre_grasp_distance: f64,
+    /// Longest pre-grasp distance tried when the shorter ones (multiples of
+    /// `pre_grasp_distance`, [`kiste_interfaces::picking::approach_distances`]) collide; 0 =
+    /// only `pre_grasp_distance`. Match the planner's `max_approach_distance`. m.
+    pub max_pre_grasp_distance: f64,
     /// Largest change of any joint between the pre-grasp and the grasp solution, radians:
     /// a larger one means the straight approach would cross a branch (a wrist flip).
     pub max_approach_joint_step: f64,
@@ -65,6 +69,7 @@ impl Default for StrategyConfig {
             max_approach_angle: 0.7,
             approach_direction: [0.0, 0.0, -1.0],
             pre_grasp_distance: 0.15,
+            max_pre_grasp_distance: 0.0,
             max_approach_joint_step: 0.8,
             suction_yaw_samples: 12,
             approach_tilt: 0.0,
@@ -314,6 +319,10 @@ impl StrategyConfig {
         finite("pre_grasp_distance", self.pre_grasp_distance)?;
         if self.pre_grasp_distance < 0.0 {
             return Err(ConfigError::new("pre_grasp_distance", "must be >= 0"));
+        }
+        finite("max_pre_grasp_distance", self.max_pre_grasp_distance)?;
+        if self.max_pre_grasp_distance < 0.0 {
+            return Err(ConfigError::new("max_pre_grasp_distance", "must be >= 0"));
         }
         positive("max_approach_joint_step", self.max_approach_joint_step)?;
         finite("approach_tilt", self.approach_tilt)?;

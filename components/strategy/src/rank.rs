@@ -5,7 +5,7 @@
 use std::f64::consts::TAU;
 
 use kiste_interfaces::Pose;
-use kiste_interfaces::picking::{GraspCandidate, GraspKind, GraspListHeader};
+use kiste_interfaces::picking::{GraspCandidate, GraspKind, GraspListHeader, approach_distances};
 use kiste_robot_model::{Joints, RobotModel};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3};
 
@@ -316,9 +316,18 @@ impl Strategy {
         })
     }
 
-    /// The pre-grasp pose for a grasp pose: `pre_grasp_distance` back along its z axis.
-    pub fn pre_grasp_pose(&self, grasp: &Isometry3<f64>) -> Isometry3<f64> {
-        grasp * Translation3::new(0.0, 0.0, -self.config.pre_grasp_distance)
+    /// The pre-grasp poses tried for a grasp pose, nearest first: `pre_grasp_distance` back
+    /// along its z axis, then further up to `max_pre_grasp_distance`.
+    pub fn pre_grasp_poses(
+        &self,
+        grasp: &Isometry3<f64>,
+    ) -> impl Iterator<Item = Isometry3<f64>> + '_ {
+        let grasp = *grasp;
+        approach_distances(
+            self.config.pre_grasp_distance,
+            self.config.max_pre_grasp_distance,
+        )
+        .map(move |d| grasp * Translation3::new(0.0, 0.0, -d))
     }
 
     /// Runs every filter on one candidate and scores it. `container` is the localised
@@ -387,29 +396,33 @@ impl Strategy {
                 continue;
             }
             per_level[o.level] += 1;
-            let pre_pose = self.pre_grasp_pose(&o.pose);
-            let Some(pre) = self.model.ik_nearest(&pre_pose, &o.joints) else {
-                continue;
-            };
-            let step = pre
-                .iter()
-                .zip(&o.joints)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            if step > self.config.max_approach_joint_step {
-                continue;
-            }
-            if let Some(filter) = collision {
-                if let Some(what) = filter.collision(&pre, false) {
+            // The nearest pre-grasp that is reachable without a branch change and free.
+            let pre = self.pre_grasp_poses(&o.pose).find_map(|pre_pose| {
+                let pre = self.model.ik_nearest(&pre_pose, &o.joints)?;
+                let step = pre
+                    .iter()
+                    .zip(&o.joints)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                if step > self.config.max_approach_joint_step {
+                    return None;
+                }
+                if let Some(what) = collision.and_then(|f| f.collision(&pre, false)) {
                     tracing::trace!(id = c.id, "pre-grasp collides with {what}");
                     furthest = furthest.max(DropReason::CollisionPreGrasp);
-                    continue;
+                    return None;
                 }
-                if let Some(what) = filter.collision(&o.joints, true) {
-                    tracing::trace!(id = c.id, "grasp collides with {what}");
-                    furthest = DropReason::CollisionGrasp;
-                    continue;
-                }
+                Some(pre)
+            });
+            let Some(pre) = pre else {
+                continue;
+            };
+            if let Some(filter) = collision
+                && let Some(what) = filter.collision(&o.joints, true)
+            {
+                tracing::trace!(id = c.id, "grasp collides with {what}");
+                furthest = DropReason::CollisionGrasp;
+                continue;
             }
             chosen = Some((*o, pre));
             break;

@@ -235,6 +235,42 @@ fn collision_filter_drops_grasp_and_pre_grasp_collisions_and_tries_other_options
 }
 
 #[test]
+fn a_blocked_pre_grasp_is_tried_further_back_up_to_the_configured_distance() {
+    // A grasp at 0.5 m in a pit: every pre-grasp below 0.9 m collides.
+    let config = StrategyConfig {
+        max_pre_grasp_distance: 0.45,
+        ..StrategyConfig::default()
+    };
+    let s = strategy(config.clone());
+    let h = header();
+    let container = isometry_from_pose(&h.container_pose).unwrap();
+    let c = grasp(0, 2.0, 0.2, 0.5, 0.0);
+    let model = s.model().clone();
+    let low = move |q: &Joints, at_grasp: bool| !at_grasp && model.fk(q).translation.z < 0.9;
+    let a = s
+        .evaluate(&c, Some(&container), Some(&Blocks(low.clone())))
+        .unwrap();
+    // 0.15 and 0.3 m back are blocked, 0.45 m is taken.
+    let pre = s.model().fk(&a.pre_grasp);
+    assert!(
+        (pre.translation.vector - Vector3::new(2.0, 0.2, 0.95)).norm() < 1e-6,
+        "{:?}",
+        pre.translation
+    );
+    // Only the first distance without `max_pre_grasp_distance`: dropped.
+    let short = strategy(StrategyConfig {
+        max_pre_grasp_distance: 0.0,
+        ..config
+    });
+    assert_eq!(
+        short
+            .evaluate(&c, Some(&container), Some(&Blocks(low)))
+            .map(|_| ()),
+        Err(DropReason::CollisionPreGrasp)
+    );
+}
+
+#[test]
 fn joints_are_the_solution_nearest_the_reference() {
     let s = strategy(StrategyConfig::default());
     let c = grasp(3, 1.8, -0.3, 0.6, 0.2);
