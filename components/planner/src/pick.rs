@@ -260,6 +260,60 @@ impl StateValidity for Checker<'_> {
     }
 }
 
+/// A rectangle in the container's x-y plane, turned by `angle` about z.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rectangle {
+    centre: [f64; 2],
+    angle: f64,
+    half: [f64; 2],
+}
+
+impl Rectangle {
+    fn aligned(lo: [f64; 2], hi: [f64; 2]) -> Self {
+        Rectangle {
+            centre: [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0],
+            angle: 0.0,
+            half: [(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0],
+        }
+    }
+
+    /// The smallest-area rectangle around `points` over turns in half-degree steps (a
+    /// quarter turn covers every orientation of a rectangle).
+    fn smallest_around(points: &[[f64; 2]]) -> Self {
+        const STEPS: usize = 180;
+        let mut best: Option<(f64, Rectangle)> = None;
+        for i in 0..STEPS {
+            let angle = std::f64::consts::FRAC_PI_2 * i as f64 / STEPS as f64;
+            let (sin, cos) = angle.sin_cos();
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for p in points {
+                let u = [cos * p[0] + sin * p[1], -sin * p[0] + cos * p[1]];
+                for k in 0..2 {
+                    lo[k] = lo[k].min(u[k]);
+                    hi[k] = hi[k].max(u[k]);
+                }
+            }
+            let area = (hi[0] - lo[0]) * (hi[1] - lo[1]);
+            if best.is_none_or(|(a, _)| area < a - 1e-12) {
+                let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+                best = Some((
+                    area,
+                    Rectangle {
+                        centre: [cos * c[0] - sin * c[1], sin * c[0] + cos * c[1]],
+                        angle,
+                        half: [(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0],
+                    },
+                ));
+            }
+        }
+        best.map(|(_, r)| r).unwrap_or(Rectangle {
+            centre: [0.0; 2],
+            angle: 0.0,
+            half: [0.0; 2],
+        })
+    }
+}
+
 /// A check with `held` at the cup in `world`, primitives grown by `padding`.
 /// Free only where both are.
 struct Both<'a, A: StateValidity, B: StateValidity>(&'a A, &'a B);
@@ -699,14 +753,40 @@ impl PickPlanner {
         // Lifted straight up out of a settled pile, the parcel is the flat top found, less
         // the snapshot margin by which its own boxes and its neighbours' boxes are grown.
         // Loose neighbours reaching `push_margin` over its edge are pushed aside.
+        // The flat top's footprint is the smallest rectangle around its boxes, turned with
+        // the parcel: an axis-aligned one overreaches a turned parcel's corners into its
+        // neighbours' columns.
+        let corners: Vec<[f64; 2]> = own
+            .iter()
+            .flat_map(|&k| {
+                let b = &self.boxes[k];
+                [
+                    [b.min[0], b.min[1]],
+                    [b.max[0], b.min[1]],
+                    [b.min[0], b.max[1]],
+                    [b.max[0], b.max[1]],
+                ]
+            })
+            .map(|c| [c[0].clamp(lo[0], hi[0]), c[1].clamp(lo[1], hi[1])])
+            .collect();
+        let top = if corners.is_empty() {
+            Rectangle::aligned(lo, hi)
+        } else {
+            Rectangle::smallest_around(&corners)
+        };
         let lift_h = p.lift_depth.min(height);
         let flat_top = |shrink: f64| {
+            let centre = container
+                * Isometry3::from_parts(
+                    Translation3::new(top.centre[0], top.centre[1], g.z - lift_h / 2.0),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), top.angle),
+                );
             let mut held = HeldParcel::from_poses(
                 grasp,
-                &placed(lo, hi, g.z - lift_h / 2.0),
+                &centre,
                 Vector3::new(
-                    (hi[0] - lo[0] - 2.0 * shrink).max(0.02),
-                    (hi[1] - lo[1] - 2.0 * shrink).max(0.02),
+                    (2.0 * top.half[0] - 2.0 * shrink).max(0.02),
+                    (2.0 * top.half[1] - 2.0 * shrink).max(0.02),
                     lift_h,
                 ),
             );
@@ -1304,5 +1384,31 @@ impl PickPlanner {
             speed_scale: p.execution.speed_scale(),
             blended_runs: (blended, parts.len()),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Rectangle;
+
+    #[test]
+    fn the_smallest_rectangle_around_a_turned_one_is_that_one() {
+        // A 30 x 20 cm rectangle turned by 0.3 rad about (0.1, -0.2).
+        let (sin, cos) = 0.3f64.sin_cos();
+        let corners: Vec<[f64; 2]> = [[-0.15, -0.1], [0.15, -0.1], [-0.15, 0.1], [0.15, 0.1]]
+            .iter()
+            .map(|c| {
+                [
+                    0.1 + cos * c[0] - sin * c[1],
+                    -0.2 + sin * c[0] + cos * c[1],
+                ]
+            })
+            .collect();
+        let r = Rectangle::smallest_around(&corners);
+        assert!((r.angle - 0.3).abs() < 0.01, "{r:?}");
+        assert!((r.centre[0] - 0.1).abs() < 1e-9 && (r.centre[1] + 0.2).abs() < 1e-9);
+        assert!((r.half[0] - 0.15).abs() < 1e-3 && (r.half[1] - 0.1).abs() < 1e-3);
+        let aligned = Rectangle::smallest_around(&[[0.0, 0.0], [0.3, 0.0], [0.0, 0.2], [0.3, 0.2]]);
+        assert!((aligned.half[0] - 0.15).abs() < 1e-9 && aligned.angle == 0.0);
     }
 }

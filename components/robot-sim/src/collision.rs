@@ -256,7 +256,16 @@ impl CollisionMonitor {
         self.first
             .iter()
             .flatten()
-            .map(|(c, q)| format!("{} at q = {q:.3?}", self.describe(c)))
+            .map(|(c, q)| {
+                let t = self.robot.tcp(q).translation;
+                format!(
+                    "{} at q = {q:.3?} (TCP at ({:.3}, {:.3}, {:.3}))",
+                    self.describe(c),
+                    t.x,
+                    t.y,
+                    t.z
+                )
+            })
             .collect()
     }
 
