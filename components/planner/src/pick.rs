@@ -222,8 +222,8 @@ pub struct HeldEstimate {
     /// For the straight lift out of the pile: the flat top found under the cup, 5 mm
     /// tolerance for the contacts of a settled pile.
     pub lift: HeldParcel,
-    /// For the straight lift against the static cell: the flat top as for `lift`, but not
-    /// shrunk by `push_margin` (a wall is not pushed aside).
+    /// For the straight lift against the static cell: the parcel at its carried size (a
+    /// wall is not pushed aside, and a tilted parcel reaches beyond its flat top).
     pub lift_static: HeldParcel,
     /// For the transfer and the place: at least `min_parcel_footprint` around the grasp
     /// point.
@@ -795,7 +795,6 @@ impl PickPlanner {
             held
         };
         let lift = flat_top(2.0 * p.snapshot_margin + p.push_margin);
-        let lift_static = flat_top(2.0 * p.snapshot_margin);
         // Carried, it is at least `min_parcel_footprint` around the grasp point (a coarse
         // snapshot or a tilted top can hide part of the parcel; carrying a parcel larger
         // than assumed into a wall is worse than a detour), at most the largest footprint.
@@ -818,6 +817,13 @@ impl PickPlanner {
                 &placed(lo, hi, g.z - height / 2.0),
                 Vector3::new(hi[0] - lo[0], hi[1] - lo[1], height),
             )
+        };
+        // Against the walls the lift takes the parcel at its carried size: the flat top
+        // seen from above is not all of a parcel (a tilted one reaches further down), and a
+        // wall is not pushed aside.
+        let lift_static = HeldParcel {
+            inflate: -0.005,
+            ..carry
         };
         HeldEstimate {
             lift,

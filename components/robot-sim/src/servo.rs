@@ -37,9 +37,9 @@ const SLACK: f64 = 1e-9;
 const HARD_SLACK: f64 = 1e-6;
 
 /// Position gain of the safety net's approach to the reference, 1/s.
-const SAFETY_POSITION_GAIN: f64 = 2.0;
+const SAFETY_POSITION_GAIN: f64 = 8.0;
 /// Time constant of the safety net's velocity loop, s.
-const SAFETY_VELOCITY_TIME: f64 = 0.15;
+const SAFETY_VELOCITY_TIME: f64 = 0.06;
 
 /// Result of one servo step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -340,7 +340,10 @@ mod tests {
                 s = track(s, 0.7, 0.0, omega, DT, &LIM).state;
                 furthest = furthest.max(s.q);
             }
-            assert!(furthest < 0.7 + 1e-3, "overshoot to {furthest} (omega {omega})");
+            assert!(
+                furthest < 0.7 + 1e-3,
+                "overshoot to {furthest} (omega {omega})"
+            );
             assert!((s.q - 0.7).abs() < 1e-6 && s.v.abs() < 1e-6, "{s:?}");
         }
         // Towards a moving reference, too (it moves on at 0.5 rad/s from 0.7 rad).
@@ -349,7 +352,10 @@ mod tests {
         for _ in 0..1000 {
             s = track(s, r, 0.5, 50.0, DT, &LIM).state;
             r += 0.5 * DT;
-            assert!(s.q < r + 0.5 * DT + 1e-3, "passed the reference: {s:?} at {r}");
+            assert!(
+                s.q < r + 0.5 * DT + 1e-3,
+                "passed the reference: {s:?} at {r}"
+            );
         }
         // Back on the critically damped response: 2u/ω behind the reference.
         let lag = 2.0 * 0.5 / 50.0;
