@@ -36,11 +36,6 @@ const SLACK: f64 = 1e-9;
 /// cut at the expense of the jerk limit.
 const HARD_SLACK: f64 = 1e-6;
 
-/// Position gain of the safety net's approach to the reference, 1/s.
-const SAFETY_POSITION_GAIN: f64 = 8.0;
-/// Time constant of the safety net's velocity loop, s.
-const SAFETY_VELOCITY_TIME: f64 = 0.06;
-
 /// Result of one servo step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoStep {
@@ -81,7 +76,7 @@ pub fn track(
         && ideal.v.abs() <= limits.velocity * (1.0 + SLACK)
         && ideal.a.abs() <= limits.acceleration * (1.0 + SLACK)
         && (ideal.a - s.a).abs() <= d * (1.0 + SLACK);
-    if within && !overruns(&ideal, r0 + u * dt, u, limits, dt) {
+    if within {
         return ServoStep {
             state: ideal,
             saturated: false,
@@ -90,22 +85,12 @@ pub fn track(
     // Safety net: a constant-acceleration step toward the ideal velocity within all limits,
     // reducing acceleration early enough (at the jerk limit) not to overshoot the velocity
     // limit. Velocity and acceleration limits are hard; jerk yields only if they conflict.
-    //
-    // The velocity goal is the reference's plus a slow approach: proportional to the error
-    // near it, capped far from it by the speed from which half the acceleration limit stops
-    // the axis. (Chasing the critically damped ideal, ω·e, with limited acceleration and jerk
-    // swung the axis around the reference, further on every pass.) The acceleration goes
-    // there over `SAFETY_VELOCITY_TIME`, slower than the jerk limit ramps it.
-    // Towards where the ideal settles (a lag of 2u/ω behind the reference): there the ideal
-    // is within the limits again and takes over.
-    let e = r0 - 2.0 * u / omega - s.q;
-    let approach = (SAFETY_POSITION_GAIN * e.abs()).min((limits.acceleration * e.abs()).sqrt());
-    let v_goal = (u + approach.copysign(e)).clamp(-limits.velocity, limits.velocity);
+    let v_goal = ideal.v.clamp(-limits.velocity, limits.velocity);
     let (lo, hi) = jerk_band(s.a, d, limits.acceleration);
     let v_cap = limits.velocity * (1.0 + SLACK);
     let x_hi = largest_with(lo, hi, |x| s.v + ramp_gain(x, d, dt) <= v_cap);
     let x_lo = smallest_with(lo, hi, |x| s.v + ramp_gain(x, d, dt) >= -v_cap);
-    let wanted = (v_goal - s.v) / SAFETY_VELOCITY_TIME.max(dt);
+    let wanted = (v_goal - s.v) / dt;
     let a = match (x_lo, x_hi) {
         (Some(l), Some(h)) if l <= h => wanted.clamp(l, h),
         (Some(l), Some(h)) => 0.5 * (l + h),
@@ -113,60 +98,10 @@ pub fn track(
         (_, None) => lo,
         (None, Some(_)) => hi,
     };
-    let next = integrate(s, a, dt, limits);
-    if overruns(&next, r0 + u * dt, u, limits, dt) {
-        // Brake relative to the reference now: from the step toward the ideal velocity the
-        // ramp to rest would pass it. (The critically damped ideal asks for ω·e, which far from
-        // the reference cannot be braked in time; chasing it swung the axis around the
-        // reference, further on every pass.)
-        let rel = AxisState {
-            q: 0.0,
-            v: s.v - u,
-            a: s.a,
-        };
-        return ServoStep {
-            state: integrate(s, brake(rel, limits, dt).a, dt, limits),
-            saturated: true,
-        };
-    }
     ServoStep {
-        state: next,
+        state: integrate(s, a, dt, limits),
         saturated: true,
     }
-}
-
-/// Whether the axis in state `s`, approaching the reference at `r` (moving at `u`), can no
-/// longer come to rest relative to it before passing it.
-fn overruns(s: &AxisState, r: f64, u: f64, limits: &AxisDynamics, dt: f64) -> bool {
-    let e = r - s.q;
-    let rel = AxisState {
-        q: 0.0,
-        v: s.v - u,
-        a: s.a,
-    };
-    // Moving towards it, or accelerating towards it from rest.
-    let towards = rel.v * e > 0.0 || (rel.v == 0.0 && rel.a * e > 0.0);
-    if !towards {
-        return false;
-    }
-    // Far from it the brake surely stops in time (a generous bound on the ramp to rest), and
-    // the exact stopping distance need not be stepped out every cycle.
-    let ramp = limits.acceleration / limits.jerk + 2.0 * dt;
-    let v = rel.v.abs() + rel.a.abs() * ramp;
-    let bound = 4.0 * (v * v / (2.0 * limits.acceleration) + v * ramp);
-    e.abs() <= bound && stopping_distance(rel, limits, dt) > e.abs() + 1e-9
-}
-
-/// How far (unsigned) the axis travels until [`brake`] brings it to rest.
-fn stopping_distance(s: AxisState, limits: &AxisDynamics, dt: f64) -> f64 {
-    let mut x = s;
-    for _ in 0..10_000 {
-        if at_rest(&x) {
-            break;
-        }
-        x = brake(x, limits, dt);
-    }
-    (x.q - s.q).abs()
 }
 
 /// Accelerations reachable from `a` in one step: within `±d` (jerk) and `±a_max`.
@@ -327,40 +262,6 @@ mod tests {
             );
             s = next;
         }
-    }
-
-    #[test]
-    fn a_large_step_settles_without_overshoot() {
-        // A command 0.7 rad away (what a stalled robot sees when the stream moved on): the
-        // limited servo must brake in time instead of swinging around the target.
-        for omega in [20.0, 50.0] {
-            let mut s = AxisState::default();
-            let mut furthest: f64 = 0.0;
-            for _ in 0..1000 {
-                s = track(s, 0.7, 0.0, omega, DT, &LIM).state;
-                furthest = furthest.max(s.q);
-            }
-            assert!(
-                furthest < 0.7 + 1e-3,
-                "overshoot to {furthest} (omega {omega})"
-            );
-            assert!((s.q - 0.7).abs() < 1e-6 && s.v.abs() < 1e-6, "{s:?}");
-        }
-        // Towards a moving reference, too (it moves on at 0.5 rad/s from 0.7 rad).
-        let mut s = AxisState::default();
-        let mut r = 0.7;
-        for _ in 0..1000 {
-            s = track(s, r, 0.5, 50.0, DT, &LIM).state;
-            r += 0.5 * DT;
-            assert!(
-                s.q < r + 0.5 * DT + 1e-3,
-                "passed the reference: {s:?} at {r}"
-            );
-        }
-        // Back on the critically damped response: 2u/ω behind the reference.
-        let lag = 2.0 * 0.5 / 50.0;
-        assert!((s.q - (r - lag)).abs() < 1e-3, "{s:?} vs {r}");
-        assert!(!track(s, r, 0.5, 50.0, DT, &LIM).saturated);
     }
 
     #[test]
