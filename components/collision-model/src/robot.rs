@@ -176,6 +176,11 @@ impl HeldParcel {
         }
     }
 
+    /// Half edge lengths with `inflate` added (never below a micrometre).
+    pub fn half_extents(&self) -> Vector3<f64> {
+        (self.size / 2.0).map(|v| (v + self.inflate).max(1e-6))
+    }
+
     /// From the TCP and parcel poses at the moment of the grasp (both world frame).
     pub fn from_poses(tcp: &Isometry3<f64>, parcel: &Isometry3<f64>, size: Vector3<f64>) -> Self {
         HeldParcel {
@@ -467,8 +472,10 @@ impl RobotCollider {
             }
         }
         if let Some(held) = &query.held {
-            let half = (held.size / 2.0).map(|v| (v + held.inflate).max(1e-6));
-            let prim = Prim::Cuboid { half }.padded(pad);
+            let prim = Prim::Cuboid {
+                half: held.half_extents(),
+            }
+            .padded(pad);
             let pose = tool0 * self.tool.tcp * held.grip;
             let parcels = |k: ObstacleKind| matches!(k, ObstacleKind::Parcel(_));
             let skip: &dyn Fn(ObstacleKind) -> bool = if query.held_vs_parcels {

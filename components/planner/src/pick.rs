@@ -752,7 +752,6 @@ impl PickPlanner {
         };
         // Lifted straight up out of a settled pile, the parcel is the flat top found, less
         // the snapshot margin by which its own boxes and its neighbours' boxes are grown.
-        // Loose neighbours reaching `push_margin` over its edge are pushed aside.
         // The flat top's footprint is the smallest rectangle around its boxes, turned with
         // the parcel: an axis-aligned one overreaches a turned parcel's corners into its
         // neighbours' columns.
@@ -794,6 +793,7 @@ impl PickPlanner {
             held.inflate = -0.005;
             held
         };
+        // Loose neighbours reaching `push_margin` over its edge are pushed aside.
         let lift = flat_top(2.0 * p.snapshot_margin + p.push_margin);
         // Carried, it is at least `min_parcel_footprint` around the grasp point (a coarse
         // snapshot or a tilted top can hide part of the parcel; carrying a parcel larger
@@ -1063,8 +1063,8 @@ impl PickPlanner {
             world: &static_world,
             query: Query::holding(reach),
         };
-        // The straight lift: the flat top less `push_margin` against the parcels, the whole
-        // flat top against the walls.
+        // The straight lift: the flat top less `push_margin` against the snapshot boxes, the
+        // parcel at its carried size against the walls.
         let holding_walls = Checker {
             robot: &self.robot,
             world: &static_world,

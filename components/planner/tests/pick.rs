@@ -20,6 +20,16 @@ fn scene_file() -> PathBuf {
     ))
 }
 
+/// A planner for the reference cell with the suction cup and an empty snapshot.
+fn cell_planner(params: PickParams) -> kiste_planner::PickPlanner {
+    let cell = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/cells/reference-cell.ron"
+    ));
+    let desc = kiste_scene::CellDescription::load(&cell).unwrap();
+    kiste_planner::PickPlanner::for_cell(&desc, ToolGeometry::suction_cup_60(), params).unwrap()
+}
+
 #[test]
 fn small_benchmark_solves_every_query_and_reports_its_fields() {
     let (report, plans) = run_bench(&scene_file(), 5, 1, 5.0).unwrap();
@@ -321,17 +331,7 @@ fn picks_are_deterministic_with_a_seed_and_the_budget_is_kept() {
 fn a_tilted_top_is_followed_to_its_low_edge_and_lower_neighbours_are_below_it() {
     use kiste_interfaces::picking::CollisionBox;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-    let cell = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../configs/cells/reference-cell.ron"
-    ));
-    let desc = kiste_scene::CellDescription::load(&cell).unwrap();
-    let mut planner = kiste_planner::PickPlanner::for_cell(
-        &desc,
-        ToolGeometry::suction_cup_60(),
-        PickParams::default(),
-    )
-    .unwrap();
+    let mut planner = cell_planner(PickParams::default());
     let slope = 0.2;
     let mut boxes: Vec<CollisionBox> = (0..6)
         .map(|i| {
@@ -371,11 +371,6 @@ fn a_tilted_top_is_followed_to_its_low_edge_and_lower_neighbours_are_below_it() 
 fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
     use kiste_interfaces::picking::CollisionBox;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-    let cell = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../configs/cells/reference-cell.ron"
-    ));
-    let desc = kiste_scene::CellDescription::load(&cell).unwrap();
     // A 30 x 20 cm flat top at 0.6 m with a taller neighbour in a 4 x 4 cm notch at its
     // corner (a neighbour reaching over the parcel's edge): the flat top's footprint
     // overlaps it.
@@ -394,15 +389,10 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
         },
     ];
     let plan_with = |push_margin: f64| {
-        let mut planner = kiste_planner::PickPlanner::for_cell(
-            &desc,
-            ToolGeometry::suction_cup_60(),
-            PickParams {
-                push_margin,
-                ..PickParams::default()
-            },
-        )
-        .unwrap();
+        let mut planner = cell_planner(PickParams {
+            push_margin,
+            ..PickParams::default()
+        });
         planner.set_snapshot_boxes(&boxes);
         let container = *planner.world().container_pose();
         let grasp = container

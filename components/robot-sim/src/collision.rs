@@ -188,8 +188,7 @@ impl CollisionMonitor {
                 let mut held = HeldParcel::from_poses(&tcp, &at, Vector3::from(p.size));
                 held.inflate = self.held_inflate;
                 self.query.held = Some(held);
-                let half = (Vector3::from(p.size) / 2.0).map(|v| (v + self.held_inflate).max(0.0));
-                self.held_in_sample = Some((at, half));
+                self.held_in_sample = Some((at, held.half_extents()));
             }
         }
         self.version = Some(header.version);
@@ -356,9 +355,7 @@ mod tests {
             },
             ..parcel
         };
-        let mut h = header(2, 7);
-        h.gripper_pose = msg(&tcp);
-        m.apply_world(&h, &[held]).unwrap();
+        m.apply_world(&header_holding(2, &tcp), &[held]).unwrap();
         let c = m.check(&upright);
         assert!(!m.in_collision(), "{:?}", c.map(|c| m.describe(&c)));
         assert_eq!(m.collisions(), 1);

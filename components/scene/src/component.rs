@@ -1255,6 +1255,17 @@ mod tests {
         Scene::load(&desc).unwrap()
     }
 
+    /// Adds a free parcel of `size` and `mass` centred at `at` (world frame).
+    fn put(scene: &mut Scene, size: [f64; 3], mass: f64, at: [f64; 3]) -> ParcelId {
+        scene
+            .add_parcel(
+                Vector3::from(size),
+                mass,
+                Isometry3::translation(at[0], at[1], at[2]),
+            )
+            .unwrap()
+    }
+
     fn down_at(x: f64, y: f64, z: f64) -> Isometry3<f64> {
         Isometry3::from_parts(
             Translation3::new(x, y, z),
@@ -1265,13 +1276,7 @@ mod tests {
     #[test]
     fn seal_needs_the_cup_on_the_top_face_and_aligned() {
         let mut scene = empty_cell();
-        let id = scene
-            .add_parcel(
-                Vector3::new(0.4, 0.3, 0.2),
-                5.0,
-                Isometry3::translation(2.0, 0.0, 0.12),
-            )
-            .unwrap();
+        let id = put(&mut scene, [0.4, 0.3, 0.2], 5.0, [2.0, 0.0, 0.12]);
         let g = GripperModel::default();
         let seal = g.find_seal(&scene, &down_at(2.1, 0.05, 0.223)).unwrap();
         assert_eq!(seal.parcel, id);
@@ -1343,13 +1348,7 @@ mod tests {
     #[test]
     fn an_emptied_container_is_refilled_with_new_ids() {
         let mut scene = empty_cell();
-        let stray = scene
-            .add_parcel(
-                Vector3::new(0.3, 0.3, 0.2),
-                3.0,
-                Isometry3::translation(0.5, 1.5, 0.1),
-            )
-            .unwrap();
+        let stray = put(&mut scene, [0.3, 0.3, 0.2], 3.0, [0.5, 1.5, 0.1]);
         let mut world = SimWorld::new(scene, GripperModel::default(), 0.05);
         assert!(
             world.container_empty(),
@@ -1379,21 +1378,9 @@ mod tests {
     #[test]
     fn pick_lift_settle_and_remove_at_the_drop_off() {
         let mut scene = empty_cell();
-        let low = scene
-            .add_parcel(
-                Vector3::new(0.4, 0.3, 0.2),
-                5.0,
-                Isometry3::translation(2.0, 0.0, 0.12),
-            )
-            .unwrap();
+        let low = put(&mut scene, [0.4, 0.3, 0.2], 5.0, [2.0, 0.0, 0.12]);
         // A second parcel beside it, which stays in the container.
-        let other = scene
-            .add_parcel(
-                Vector3::new(0.3, 0.3, 0.2),
-                3.0,
-                Isometry3::translation(2.0, -0.4, 0.12),
-            )
-            .unwrap();
+        let other = put(&mut scene, [0.3, 0.3, 0.2], 3.0, [2.0, -0.4, 0.12]);
         let mut world = SimWorld::new(scene, GripperModel::default(), 0.05);
         let v0 = world.version();
         // Vacuum on but not built up: no attach.
@@ -1467,27 +1454,9 @@ mod tests {
         // `low` and `support` on the floor 10 cm apart; `bridge` across the gap, 5 cm over
         // `low`'s edge.
         let mut scene = empty_cell();
-        let low = scene
-            .add_parcel(
-                Vector3::new(0.4, 0.3, 0.2),
-                5.0,
-                Isometry3::translation(2.0, 0.0, 0.12),
-            )
-            .unwrap();
-        scene
-            .add_parcel(
-                Vector3::new(0.3, 0.3, 0.2),
-                5.0,
-                Isometry3::translation(2.0, -0.4, 0.12),
-            )
-            .unwrap();
-        let bridge = scene
-            .add_parcel(
-                Vector3::new(0.3, 0.2, 0.1),
-                2.0,
-                Isometry3::translation(2.0, -0.2, 0.275),
-            )
-            .unwrap();
+        let low = put(&mut scene, [0.4, 0.3, 0.2], 5.0, [2.0, 0.0, 0.12]);
+        put(&mut scene, [0.3, 0.3, 0.2], 5.0, [2.0, -0.4, 0.12]);
+        let bridge = put(&mut scene, [0.3, 0.2, 0.1], 2.0, [2.0, -0.2, 0.275]);
         assert!(scene.settle().at_rest);
         let before = *scene.parcel(bridge).unwrap();
         assert!(before.pose.translation.z > 0.25, "the bridge rests on both");
@@ -1532,13 +1501,7 @@ mod tests {
     #[test]
     fn releasing_outside_the_drop_off_drops_and_settles() {
         let mut scene = empty_cell();
-        let id = scene
-            .add_parcel(
-                Vector3::new(0.4, 0.3, 0.2),
-                5.0,
-                Isometry3::translation(2.0, 0.0, 0.12),
-            )
-            .unwrap();
+        let id = put(&mut scene, [0.4, 0.3, 0.2], 5.0, [2.0, 0.0, 0.12]);
         let mut world = SimWorld::new(scene, GripperModel::default(), 0.05);
         world
             .update_gripper(&down_at(2.0, 0.0, 0.22), true, true)
@@ -1568,20 +1531,8 @@ mod tests {
     #[test]
     fn world_state_round_trips_and_rejects_bad_messages() {
         let mut owner = empty_cell();
-        let a = owner
-            .add_parcel(
-                Vector3::new(0.4, 0.3, 0.2),
-                5.0,
-                Isometry3::translation(2.0, 0.0, 0.12),
-            )
-            .unwrap();
-        owner
-            .add_parcel(
-                Vector3::new(0.2, 0.2, 0.2),
-                2.0,
-                Isometry3::translation(2.3, 0.4, 0.12),
-            )
-            .unwrap();
+        let a = put(&mut owner, [0.4, 0.3, 0.2], 5.0, [2.0, 0.0, 0.12]);
+        put(&mut owner, [0.2, 0.2, 0.2], 2.0, [2.3, 0.4, 0.12]);
         let mut world = SimWorld::new(owner, GripperModel::default(), 0.05);
         world
             .update_gripper(&down_at(2.0, 0.0, 0.22), true, true)
@@ -1660,13 +1611,7 @@ mod tests {
     #[test]
     fn truth_records_round_trip_through_files() {
         let mut scene = empty_cell();
-        scene
-            .add_parcel(
-                Vector3::new(0.4, 0.3, 0.2),
-                5.0,
-                Isometry3::translation(2.0, 0.0, 0.12),
-            )
-            .unwrap();
+        put(&mut scene, [0.4, 0.3, 0.2], 5.0, [2.0, 0.0, 0.12]);
         let record = TruthRecord::new(scene.name(), 3, &scene.truth());
         let path = std::env::temp_dir().join(format!("kiste-truth-{}.ron", std::process::id()));
         record.save(&path).unwrap();

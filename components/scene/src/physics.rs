@@ -109,12 +109,17 @@ impl Simulation {
         }
     }
 
+    /// A parcel's box with the configured contact material.
+    fn parcel_collider(&self, p: &Parcel) -> ColliderBuilder {
+        let h = p.size / 2.0;
+        ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
+            .friction(self.config.friction as f32)
+            .restitution(self.config.restitution as f32)
+    }
+
     /// Adds a parcel: dynamic if free, a fixed collider if attached to the gripper.
     pub(crate) fn add_parcel(&mut self, p: &Parcel) -> BodyRef {
-        let h = p.size / 2.0;
-        let collider = ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
-            .friction(self.config.friction as f32)
-            .restitution(self.config.restitution as f32);
+        let collider = self.parcel_collider(p);
         if p.is_attached() {
             BodyRef::Fixed(
                 self.world
@@ -135,10 +140,7 @@ impl Simulation {
     /// Adds an attached parcel as a kinematic body: moved with [`Simulation::move_kinematic`],
     /// it pushes the free parcels it touches (a parcel lifted out of the pile).
     pub(crate) fn add_kinematic_parcel(&mut self, p: &Parcel) -> BodyRef {
-        let h = p.size / 2.0;
-        let collider = ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
-            .friction(self.config.friction as f32)
-            .restitution(self.config.restitution as f32);
+        let collider = self.parcel_collider(p);
         let body = RigidBodyBuilder::kinematic_position_based().pose(to_pose(&p.pose));
         let (handle, _) = self.world.insert(body, collider);
         BodyRef::Kinematic(handle)

@@ -137,8 +137,9 @@ impl fmt::Debug for Pushing {
 
 /// The simulated cell.
 ///
-/// A plain value (`Clone`); the physics world exists only during `settle`/`generate`, so a
-/// scene can be copied, compared and serialised back to a [`CellDescription`].
+/// A plain value (`Clone`); a physics world exists only during `settle`/`generate` and, held
+/// by the caller, during a lift ([`Pushing`]), so a scene can be copied, compared and
+/// serialised back to a [`CellDescription`].
 #[derive(Debug, Clone)]
 pub struct Scene {
     desc: CellDescription,
