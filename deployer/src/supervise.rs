@@ -99,6 +99,28 @@ struct Supervised {
     /// Resident memory over time: `(seconds since the deployment came up, kB)`, one sample
     /// every [`MEMORY_SAMPLE_PERIOD`] of whichever incarnation was running.
     memory: Vec<(f64, u64)>,
+    /// The threads copying the current incarnation's stdout and stderr into its log.
+    log_threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+/// How long a stopped component's log threads may take to write its last lines (they end
+/// at the end of its pipes; a grandchild holding a pipe open must not stall the stop).
+const LOG_DRAIN: Duration = Duration::from_secs(2);
+
+impl Supervised {
+    /// Waits (up to [`LOG_DRAIN`]) until everything the exited incarnation wrote is in its
+    /// log file, so that no last line — a summary written while stopping — is lost.
+    fn drain_logs(&mut self) {
+        let end = Instant::now() + LOG_DRAIN;
+        for t in self.log_threads.drain(..) {
+            while !t.is_finished() && Instant::now() < end {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            if t.is_finished() {
+                let _ = t.join();
+            }
+        }
+    }
 }
 
 /// How often the supervisor samples each component's resident memory for the report.
@@ -288,6 +310,7 @@ impl Supervisor {
                 state_at_stop: None,
                 failed: false,
                 memory: Vec::new(),
+                log_threads: Vec::new(),
             });
         }
         match RequestServer::open(&node) {
@@ -360,11 +383,14 @@ impl Supervisor {
             .spawn()
             .map_err(|e| format!("cannot start {}: {e}", m.launch.program.display()))?;
         let log_file = dir.join("logs").join(format!("{instance}.log"));
+        m.drain_logs();
         if let Some(out) = child.stdout.take() {
-            self.logs.follow(&instance, out, &log_file);
+            m.log_threads
+                .push(self.logs.follow(&instance, out, &log_file));
         }
         if let Some(err) = child.stderr.take() {
-            self.logs.follow(&instance, err, &log_file);
+            m.log_threads
+                .push(self.logs.follow(&instance, err, &log_file));
         }
         let pid = child.id();
         m.child = Some(child);
@@ -806,6 +832,7 @@ impl Supervisor {
         if let Some(s) = status {
             m.exit_code = s.code().or(s.signal().map(|sig| 128 + sig));
         }
+        m.drain_logs();
     }
 
     /// Stops all components in reverse start order and removes the domain; returns the report.
