@@ -100,7 +100,8 @@ fn assert_unloaded(
     assert_eq!(
         scene_log.matches("Removed(").count() as u64,
         picks,
-        "{scene_log}"
+        "{scene_log}\nscene: {:#}\ncell: {cell:#}\n{tail}",
+        r["components"]["scene"]
     );
     assert_eq!(cell["job_done"], true, "{stdout}\n{tail}");
     // Every port of the deploy command closed before its domain was removed (iceoryx2 warns

@@ -1,17 +1,20 @@
 //! `configs/motion-rsi.ron` deployed for 25 s on a free port: path source → motion generator
 //! → RSI driver ⇄ UDP ⇄ simulated KR 150 playing the KUKA controller. The robot must see no
 //! limit violation and never be stopped (no RSI or set-point time-out), motion must happen,
-//! late answers must be reported, and everything must be cleaned up.
+//! late answers must be reported, and everything must be cleaned up. A second run stalls the
+//! driver, the simulated controller and the whole cell on purpose (`SIGSTOP`, as a busy
+//! machine does): still no limit violation, and motion resumes after every stall.
 
 mod common;
 mod rsi_support;
 
+use std::time::Duration;
+
 use common::{Sandbox, processes_mentioning};
 use rsi_support::{count_after, free_udp_port, sent};
 
-#[test]
-fn motion_over_rsi_runs_without_violations_or_time_outs() {
-    let sb = Sandbox::new("rm");
+/// The deployment file on a free port, written into the sandbox.
+fn motion_rsi(sb: &Sandbox) -> std::path::PathBuf {
     let template = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/motion-rsi.ron"),
     )
@@ -21,10 +24,108 @@ fn motion_over_rsi_runs_without_violations_or_time_outs() {
         "the driver's port appears for the driver and for the robot"
     );
     let port = free_udp_port();
-    let file = sb.file(
+    sb.file(
         "motion-rsi.ron",
         &template.replace("49152", &port.to_string()),
+    )
+}
+
+/// Processes stopped with `SIGSTOP`; continued when dropped (also when a test fails).
+struct Frozen(Vec<i32>);
+
+impl Frozen {
+    fn new(pids: &[i32]) -> Self {
+        for &p in pids {
+            // SAFETY: signalling a component process of this test's own deployment.
+            unsafe { libc::kill(p, libc::SIGSTOP) };
+        }
+        Frozen(pids.to_vec())
+    }
+}
+
+impl Drop for Frozen {
+    fn drop(&mut self) {
+        for &p in &self.0 {
+            // SAFETY: as above.
+            unsafe { libc::kill(p, libc::SIGCONT) };
+        }
+    }
+}
+
+#[test]
+fn stalls_of_driver_and_controller_cause_no_limit_violation_and_motion_resumes() {
+    let mut sb = Sandbox::new("rmstall");
+    let file = motion_rsi(&sb);
+    let report_path = sb.dir.join("stalls.json");
+    let report = report_path.to_str().unwrap();
+    let run = sb.deploy_bg_logging(
+        &file,
+        &["--duration", "22s", "--report", report, "--quiet"],
+        "info",
     );
+    let status = sb.wait_status("motion-rsi", Duration::from_secs(60), "motion", |s| {
+        s["components"]["robot"]["ports"]["state"]["sent"]
+            .as_u64()
+            .is_some_and(|n| n > 200)
+    });
+    let pid = |name: &str| status["components"][name]["pid"].as_i64().unwrap() as i32;
+    let (driver, robot) = (pid("rsi"), pid("robot"));
+    let all = [pid("paths"), pid("generator"), driver, robot];
+    // A driver late for a few answers (the robot bridges), late long enough for the robot
+    // to stop on its own, both stalled together, the controller alone, everything at once.
+    let stalls: [(&[i32], u64); 6] = [
+        (&[driver], 40),
+        (&[driver], 40),
+        (&[driver], 130),
+        (&[driver, robot], 60),
+        (&[robot], 130),
+        (&all, 130),
+    ];
+    for (pids, ms) in stalls {
+        let frozen = Frozen::new(pids);
+        std::thread::sleep(Duration::from_millis(ms));
+        drop(frozen);
+        std::thread::sleep(Duration::from_millis(1800));
+    }
+    let out = sb.wait(run, Duration::from_secs(60));
+    assert!(
+        out.status.success(),
+        "deploy failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    let robot = &r["components"]["robot"];
+    assert_eq!(sent(&r, "robot", "violations"), 0, "{robot:#}");
+    assert!(sent(&r, "robot", "late") > 0, "the stalls were not noticed");
+    // Every cycle of the controller ran and was published, also those it caught up after a
+    // stall of its own: one answered frame per cycle, or a late one.
+    let (cycles, frames) = (sent(&r, "robot", "state"), sent(&r, "rsi", "state"));
+    assert!(
+        frames <= cycles && cycles <= frames + sent(&r, "robot", "late") + 1,
+        "robot cycles {cycles}, frames answered {frames}"
+    );
+    // Motion resumed after each stall: the driver followed the stream most of the time.
+    let log = std::fs::read_to_string(sb.run_dir("motion-rsi").join("logs").join("rsi.log"))
+        .expect("driver log");
+    let line = log
+        .lines()
+        .find(|l| l.contains("RSI link:"))
+        .unwrap_or_else(|| panic!("no link summary:\n{log}"));
+    let tracking = count_after(line, "cycles tracking").expect("tracking cycles");
+    assert!(2 * tracking > frames, "{line}");
+    assert!(
+        sent(&r, "paths", "completed") > 0,
+        "{:#}",
+        r["components"]["paths"]
+    );
+    assert_eq!(r["shm_left"].as_array().map(Vec::len), Some(0), "{r:#}");
+}
+
+#[test]
+fn motion_over_rsi_runs_without_violations_or_time_outs() {
+    let sb = Sandbox::new("rm");
+    let file = motion_rsi(&sb);
     let report_path = sb.dir.join("motion-rsi.json");
     let out = sb
         .kiste()

@@ -131,6 +131,7 @@ fn simulate(
         let feedback = Feedback {
             actual: robot.state().position,
             commanded: Some(robot.state().commanded),
+            late: None,
         };
         let target = driver.target(1_000_000 + 12 * m, Some(12), arrival, Some(&feedback));
         robot.step(Some(&target));

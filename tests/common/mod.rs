@@ -64,8 +64,14 @@ impl Sandbox {
 
     /// Starts `kiste deploy FILE ARGS` in the background; it is stopped when the sandbox drops.
     pub fn deploy_bg(&mut self, file: &Path, args: &[&str]) -> usize {
+        self.deploy_bg_logging(file, args, "warn")
+    }
+
+    /// [`deploy_bg`](Self::deploy_bg) with the components logging at `rust_log`.
+    pub fn deploy_bg_logging(&mut self, file: &Path, args: &[&str], rust_log: &str) -> usize {
         let child = self
             .kiste()
+            .env("RUST_LOG", rust_log)
             .arg("deploy")
             .arg(file)
             .args(args)

@@ -49,7 +49,7 @@ use kiste_interfaces::{
     SceneStateHeader, VacuumCommand, robot_faults,
 };
 use kiste_realtime::SliceInput;
-use kiste_realtime::clock::CycleClock;
+use kiste_realtime::clock::{CycleClock, Ticks};
 use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Input, Output, Ports, Read,
 };
@@ -533,18 +533,29 @@ impl PortsRobot {
 
     /// Runs the cycles due at `now_ns`; incidents go to `emit`. Returns the cycles run.
     pub fn advance(&mut self, now_ns: u64, mut emit: impl FnMut(EventPort, RobotEvent)) -> u64 {
+        let ticks = self.due(now_ns);
+        for k in ticks.first..ticks.first + ticks.count {
+            self.run_tick(k, &mut emit);
+        }
+        ticks.count
+    }
+
+    /// The cycles of the robot's schedule due at `now_ns` (run each with
+    /// [`run_tick`](Self::run_tick)).
+    pub fn due(&mut self, now_ns: u64) -> Ticks {
         let s = self.robot.state();
         let resting = at_rest(&s.velocity, &s.acceleration)
             && self
                 .ring
                 .newest()
                 .is_none_or(|n| at_rest(&n.velocity, &n.acceleration));
-        let ticks = self.clock.advance(now_ns, resting);
-        for k in ticks.first..ticks.first + ticks.count {
-            let t = self.clock.time_of(k);
-            self.step_at(t, &mut emit);
-        }
-        ticks.count
+        self.clock.advance(now_ns, resting)
+    }
+
+    /// Runs cycle `k` of the schedule; incidents go to `emit`.
+    pub fn run_tick(&mut self, k: u64, mut emit: impl FnMut(EventPort, RobotEvent)) {
+        let t = self.clock.time_of(k);
+        self.step_at(t, &mut emit);
     }
 
     fn step_at(&mut self, t_ns: u64, emit: &mut impl FnMut(EventPort, RobotEvent)) {
@@ -615,6 +626,11 @@ pub struct RsiRobot {
     restart: bool,
     restarts: u64,
     last_stamp_ns: u64,
+    /// The controller's own cycle schedule. A real controller never misses a cycle; when the
+    /// simulated one was not scheduled (a stalled machine), the cycles it missed are run at
+    /// the next wake-up, so that its IPOC, its motion and the wall clock keep pace — the
+    /// driver evaluates the set-point stream at the time the IPOC names.
+    clock: CycleClock,
 }
 
 impl RsiRobot {
@@ -650,12 +666,53 @@ impl RsiRobot {
             restart: config.rsi_restart,
             restarts: 0,
             last_stamp_ns: 0,
+            clock: CycleClock::new((config.robot.step * 1e9).round() as u64),
         })
     }
 
-    /// `RSI_ON`: corrections are relative to the robot's commanded position from now on.
+    /// Times the controller's schedule was re-anchored after a stall longer than
+    /// [`kiste_realtime::clock::MAX_CATCH_UP`] cycles.
+    pub fn clock_slips(&self) -> u64 {
+        self.clock.slips()
+    }
+
+    /// `RSI_ON`: corrections are relative to the robot's commanded position from now on; the
+    /// controller's schedule starts at the next [`advance`](Self::advance).
     pub fn start(&mut self) {
         self.controller.start(self.robot.state());
+        self.clock.reset();
+    }
+
+    /// Runs the RSI cycles due at `now_ns` on the controller's schedule — one normally, the
+    /// missed ones too after a stall (each a full exchange with its own reply window) — and
+    /// returns how many ran; incidents go to `emit`.
+    pub fn advance(
+        &mut self,
+        now_ns: u64,
+        mut emit: impl FnMut(EventPort, RobotEvent),
+    ) -> std::io::Result<u64> {
+        let ticks = self.due(now_ns);
+        for k in ticks.first..ticks.first + ticks.count {
+            self.run_tick(k, &mut emit)?;
+        }
+        Ok(ticks.count)
+    }
+
+    /// The cycles of the controller's schedule due at `now_ns` (run each with
+    /// [`run_tick`](Self::run_tick)).
+    pub fn due(&mut self, now_ns: u64) -> Ticks {
+        self.clock.advance(now_ns, false)
+    }
+
+    /// Runs cycle `k` of the schedule: a full RSI exchange with its own reply window, starting
+    /// now; incidents go to `emit`.
+    pub fn run_tick(
+        &mut self,
+        k: u64,
+        emit: impl FnMut(EventPort, RobotEvent),
+    ) -> std::io::Result<CycleOutcome> {
+        let stamp_ns = self.clock.time_of(k);
+        self.cycle(Instant::now(), stamp_ns, emit)
     }
 
     /// The local address of the controller's socket.
@@ -810,6 +867,32 @@ impl RobotSimComponent {
             EventPort::Late => late.write(event),
         };
     }
+
+    /// Checks one cycle's state against the true scene (if configured) and publishes it.
+    fn publish(
+        mut message: ifc::RobotState,
+        monitor: Option<&mut CollisionMonitor>,
+        collisions: &mut Output<RobotEvent>,
+        state: &mut Output<ifc::RobotState>,
+    ) {
+        if let Some(monitor) = monitor {
+            if monitor.check(&message.position).is_some() {
+                let _ = collisions.write(RobotEvent {
+                    stamp_ns: message.stamp_ns,
+                    cycle: message.cycle,
+                    kind: RobotEventKind::Collision as u32,
+                    axis: u32::MAX,
+                    total: monitor.collisions(),
+                    value: 0.0,
+                });
+            }
+            message.collisions = monitor.collisions();
+            if monitor.in_collision() {
+                message.faults |= robot_faults::COLLISION;
+            }
+        }
+        let _ = state.write(message);
+    }
 }
 
 impl Component for RobotSimComponent {
@@ -931,14 +1014,36 @@ impl Component for RobotSimComponent {
     }
 
     fn update(&mut self, cx: &Context) -> Result<(), ComponentError> {
-        let Some(sim) = &mut self.sim else {
+        let Self {
+            sim,
+            setpoint,
+            vacuum,
+            contact,
+            world,
+            state,
+            collisions,
+            monitor,
+            violations,
+            timeouts,
+            late,
+            ..
+        } = self;
+        let Some(sim) = sim else {
             return Err(ComponentError::fatal("update before configure"));
         };
-        let vacuum = self.vacuum.read().new_value().map(|v| v.on != 0);
-        let sealed = self.contact.read().new_value().map(|c| c.sealed != 0);
-        let (violations, timeouts, late) =
-            (&mut self.violations, &mut self.timeouts, &mut self.late);
-        let message = match sim {
+        let vacuum = vacuum.read().new_value().map(|v| v.on != 0);
+        let sealed = contact.read().new_value().map(|c| c.sealed != 0);
+        if let Some(monitor) = monitor.as_mut()
+            && let Read::New(w) = world.read()
+        {
+            // A refused sample keeps the previous world; it is counted (and reported when the
+            // component stops: no logging in the loop).
+            let _ = monitor.apply_world(w.header, w.data);
+        }
+        let mut emit = |port, e| Self::emit(violations, timeouts, late, port, e);
+        // Every cycle due — several after a stall — is checked and published on its own, so
+        // that observers and the collision check see the motion cycle by cycle.
+        match sim {
             Sim::Ports(p) => {
                 if let Some(on) = vacuum {
                     p.command_vacuum(on);
@@ -946,13 +1051,14 @@ impl Component for RobotSimComponent {
                 if let Some(sealed) = sealed {
                     p.set_sealed(sealed);
                 }
-                while let Read::New(s) = self.setpoint.read() {
+                while let Read::New(s) = setpoint.read() {
                     p.push_setpoint(s);
                 }
-                p.advance(cx.now_ns, |port, e| {
-                    Self::emit(violations, timeouts, late, port, e)
-                });
-                p.message()
+                let ticks = p.due(cx.now_ns);
+                for k in ticks.first..ticks.first + ticks.count {
+                    p.run_tick(k, &mut emit);
+                    Self::publish(p.message(), monitor.as_mut(), collisions, state);
+                }
             }
             Sim::Rsi(r) => {
                 if let Some(on) = vacuum {
@@ -961,38 +1067,15 @@ impl Component for RobotSimComponent {
                 if let Some(sealed) = sealed {
                     r.set_sealed(sealed);
                 }
-                let start = Instant::now();
-                if let Err(e) = r.cycle(start, cx.now_ns, |port, e| {
-                    Self::emit(violations, timeouts, late, port, e)
-                }) {
-                    return Err(ComponentError::new(format!("RSI socket: {e}")));
+                let ticks = r.due(cx.now_ns);
+                for k in ticks.first..ticks.first + ticks.count {
+                    if let Err(e) = r.run_tick(k, &mut emit) {
+                        return Err(ComponentError::new(format!("RSI socket: {e}")));
+                    }
+                    Self::publish(r.message(), monitor.as_mut(), collisions, state);
                 }
-                r.message()
-            }
-        };
-        let mut message = message;
-        if let Some(monitor) = &mut self.monitor {
-            if let Read::New(w) = self.world.read() {
-                // A refused sample keeps the previous world; it is counted (and reported when
-                // the component stops: no logging in the loop).
-                let _ = monitor.apply_world(w.header, w.data);
-            }
-            if monitor.check(&message.position).is_some() {
-                let _ = self.collisions.write(RobotEvent {
-                    stamp_ns: message.stamp_ns,
-                    cycle: message.cycle,
-                    kind: RobotEventKind::Collision as u32,
-                    axis: u32::MAX,
-                    total: monitor.collisions(),
-                    value: 0.0,
-                });
-            }
-            message.collisions = monitor.collisions();
-            if monitor.in_collision() {
-                message.faults |= robot_faults::COLLISION;
             }
         }
-        let _ = self.state.write(message);
         Ok(())
     }
 
@@ -1005,10 +1088,11 @@ impl Component for RobotSimComponent {
             Some(Sim::Ports(p)) => {
                 let c = &p.robot().state().counters;
                 tracing::info!(
-                    "robot-sim stopped: {} cycles, {} limit violations, {} set-point timeouts, \
-                     {} faults, {} acknowledged, {} schedule slips",
+                    "robot-sim stopped: {} cycles, {} limit violations ({}), {} set-point \
+                     timeouts, {} faults, {} acknowledged, {} schedule slips",
                     c.cycles,
                     c.violations.total(),
+                    c.violations,
                     c.setpoint_timeouts,
                     c.faults,
                     p.monitor().acknowledgements(),
@@ -1020,13 +1104,15 @@ impl Component for RobotSimComponent {
                 let l = r.controller().counters();
                 tracing::info!(
                     "robot-sim (RSI) stopped: {} cycles, {} answered, {} late, {} limit \
-                     violations, {} faults, {} RSI restarts",
+                     violations ({}), {} faults, {} RSI restarts, {} schedule slips",
                     l.cycles,
                     l.answered,
                     l.late,
                     c.violations.total(),
+                    c.violations,
                     c.faults,
-                    r.restarts()
+                    r.restarts(),
+                    r.clock_slips()
                 );
             }
             None => {}

@@ -80,6 +80,38 @@ impl ViolationCounts {
     }
 }
 
+/// The non-zero counts by kind and axis, e.g. `velocity A1 ×2, acceleration A3 ×1`, or
+/// `none`.
+///
+/// ```
+/// use kiste_robot_sim::robot::{ViolationCounts, ViolationKind};
+/// let mut c = ViolationCounts::default();
+/// c.0[ViolationKind::Velocity.index()][0] = 2;
+/// assert_eq!(c.to_string(), "velocity A1 ×2");
+/// assert_eq!(ViolationCounts::default().to_string(), "none");
+/// ```
+impl std::fmt::Display for ViolationCounts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mut first = true;
+        for kind in ViolationKind::ALL {
+            for axis in 0..6 {
+                let n = self.get(kind, axis);
+                if n > 0 {
+                    if !first {
+                        f.write_str(", ")?;
+                    }
+                    first = false;
+                    write!(f, "{} A{} ×{n}", kind.name(), axis + 1)?;
+                }
+            }
+        }
+        if first {
+            f.write_str("none")?;
+        }
+        Ok(())
+    }
+}
+
 /// Fault flags; any fault stops the robot until [`SimRobot::acknowledge_faults`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Faults {
@@ -174,6 +206,8 @@ pub struct SimRobot {
     timeout_cycles: u32,
     missing_policy: MissingSetpoint,
     missing: u32,
+    /// Whether each axis's last servo step was clamped by the safety net.
+    saturated: [bool; 6],
     vacuum: Vacuum,
     state: RobotState,
 }
@@ -206,6 +240,7 @@ impl SimRobot {
             timeout_cycles: config.setpoint_timeout_cycles,
             missing_policy: config.missing_setpoint,
             missing: 0,
+            saturated: [false; 6],
             vacuum,
             state,
         })
@@ -281,7 +316,11 @@ impl SimRobot {
         let dt = self.dt;
         self.state.counters.cycles += 1;
         self.state.time += dt;
-        let blocked = self.state.faults.any() || self.state.halted;
+        // A stop runs to rest: after a fault, a halt or a set-point time-out the robot takes
+        // no set-point until it stands still (a set-point stream resuming mid-brake would
+        // have to match a motion its sender never saw).
+        let blocked =
+            self.state.faults.any() || self.state.halted || self.state.mode == MotionMode::Braking;
         // The reference the servo follows this step: from `r0` at velocity `u`.
         let mut r0 = self.state.commanded;
         let mut u = [0.0; 6];
@@ -411,8 +450,16 @@ impl SimRobot {
             }
             MotionMode::Tracking => {
                 for i in 0..6 {
-                    let step =
-                        servo::track(self.axis(i), r0[i], u[i], self.omega, dt, &self.dynamics[i]);
+                    let step = servo::track(
+                        self.axis(i),
+                        r0[i],
+                        u[i],
+                        self.omega,
+                        dt,
+                        &self.dynamics[i],
+                        self.saturated[i],
+                    );
+                    self.saturated[i] = step.saturated;
                     if step.saturated {
                         self.state.counters.servo_saturations += 1;
                     }

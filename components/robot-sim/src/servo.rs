@@ -47,6 +47,11 @@ pub struct ServoStep {
 
 /// One exact step of the critically damped servo with bandwidth `omega` (rad/s) over `dt`,
 /// the reference moving from `r0` with constant velocity `u`; clamped to `limits`.
+///
+/// `after_saturation` says the previous step was clamped: the ideal response then takes over
+/// again only once its step is within the limits on average too, not just at its ends (from
+/// a state the safety net left, the exact response can accelerate far harder inside the
+/// step than at its ends, and kick the axis into a cycle between the two laws).
 pub fn track(
     s: AxisState,
     r0: f64,
@@ -54,6 +59,7 @@ pub fn track(
     omega: f64,
     dt: f64,
     limits: &AxisDynamics,
+    after_saturation: bool,
 ) -> ServoStep {
     // Error e = q − r obeys e'' + 2ωe' + ω²e = −2ωu; with f = e + 2u/ω the homogeneous
     // solution is f(t) = (f0 + k t)·e^(−ωt), k = f0' + ω f0.
@@ -69,12 +75,14 @@ pub fn track(
         v: u + fp,
         a: fpp,
     };
-    // Accept the ideal step if it is within the limits and its acceleration can still be
-    // ramped to zero at the jerk limit without passing the velocity limit.
+    // Accept the ideal step if it is within the limits (after saturation also on average over
+    // the step) and its acceleration can still be ramped to zero at the jerk limit without
+    // passing the velocity limit.
     let d = limits.jerk * dt;
     let within = (ideal.v + ramp_gain(ideal.a, d, dt)).abs() <= limits.velocity * (1.0 + SLACK)
         && ideal.v.abs() <= limits.velocity * (1.0 + SLACK)
         && ideal.a.abs() <= limits.acceleration * (1.0 + SLACK)
+        && (!after_saturation || (ideal.v - s.v).abs() <= limits.acceleration * dt * (1.0 + SLACK))
         && (ideal.a - s.a).abs() <= d * (1.0 + SLACK);
     if within {
         return ServoStep {
@@ -82,14 +90,54 @@ pub fn track(
             saturated: false,
         };
     }
-    // Safety net: a constant-acceleration step toward the ideal velocity within all limits,
+    // Safety net: a constant-acceleration step toward a goal velocity within all limits,
     // reducing acceleration early enough (at the jerk limit) not to overshoot the velocity
     // limit. Velocity and acceleration limits are hard; jerk yields only if they conflict.
-    let v_goal = ideal.v.clamp(-limits.velocity, limits.velocity);
+    //
+    // The goal is the ideal velocity, but never faster toward the reference than the speed
+    // from which the axis can still stop on it (relative to the reference's own motion): far
+    // from the reference the ideal response asks for ω·error, which the limits cannot brake
+    // in time, and chasing it overshoots by more on every pass. Both bounds are continuous
+    // in the error, so the hand-over to the ideal response near the reference has no seam.
+    // The error to where the servo settles behind a reference moving at `u` (a critically
+    // damped servo lags a ramp by 2u/ω).
+    let e = r0 + u * dt - 2.0 * u / omega - (s.q + s.v * dt);
+    let reach = stopping_speed(e.abs(), BRAKE_SHARE * limits.acceleration, limits.jerk);
+    let relative = ideal.v - u;
+    let toward = if relative * e > 0.0 {
+        relative.signum() * relative.abs().min(reach)
+    } else {
+        relative
+    };
+    let v_goal = (u + toward).clamp(-limits.velocity, limits.velocity);
     let (lo, hi) = jerk_band(s.a, d, limits.acceleration);
     let v_cap = limits.velocity * (1.0 + SLACK);
-    let x_hi = largest_with(lo, hi, |x| s.v + ramp_gain(x, d, dt) <= v_cap);
-    let x_lo = smallest_with(lo, hi, |x| s.v + ramp_gain(x, d, dt) >= -v_cap);
+    // Approaching the reference, the velocity after ramping the acceleration back to zero
+    // must not exceed the stopping speed either (the jerk limit makes acceleration lag).
+    let x_hi = largest_with(lo, hi, |x| {
+        s.v + ramp_gain(x, d, dt) <= v_cap
+            && (e <= 0.0 || {
+                let (gain, travel) = ramp(s.v, x, d, dt);
+                s.v + gain
+                    <= u + stopping_speed(
+                        (e - travel + u * ramp_time(x, d, dt)).max(0.0),
+                        BRAKE_SHARE * limits.acceleration,
+                        limits.jerk,
+                    )
+            })
+    });
+    let x_lo = smallest_with(lo, hi, |x| {
+        s.v + ramp_gain(x, d, dt) >= -v_cap
+            && (e >= 0.0 || {
+                let (gain, travel) = ramp(s.v, x, d, dt);
+                s.v + gain
+                    >= u - stopping_speed(
+                        (travel - u * ramp_time(x, d, dt) - e).max(0.0),
+                        BRAKE_SHARE * limits.acceleration,
+                        limits.jerk,
+                    )
+            })
+    });
     let wanted = (v_goal - s.v) / dt;
     let a = match (x_lo, x_hi) {
         (Some(l), Some(h)) if l <= h => wanted.clamp(l, h),
@@ -102,6 +150,18 @@ pub fn track(
         state: integrate(s, a, dt, limits),
         saturated: true,
     }
+}
+
+/// Share of the acceleration limit the safety net plans to brake with when it approaches a
+/// far reference (the rest absorbs the discretisation and the reference's own changes).
+const BRAKE_SHARE: f64 = 0.8;
+
+/// The largest speed from which an axis starting at zero acceleration can stop within
+/// `distance` at deceleration `a` and jerk `j`: the inverse of `v²/2a + v·a/2j` (which
+/// overestimates the distance of the short, triangular stops, so it errs on the safe side).
+fn stopping_speed(distance: f64, a: f64, j: f64) -> f64 {
+    let lag = a / (2.0 * j);
+    a * (-lag + (lag * lag + 2.0 * distance / a).sqrt())
 }
 
 /// Accelerations reachable from `a` in one step: within `±d` (jerk) and `±a_max`.
@@ -122,6 +182,32 @@ fn ramp_gain(x: f64, d: f64, dt: f64) -> f64 {
     let n = ((m / d).ceil() - 1.0).max(0.0);
     let gain = dt * (m * (n + 1.0) - d * n * (n + 1.0) / 2.0);
     gain.copysign(x)
+}
+
+/// Velocity gained and distance travelled, starting at velocity `v`, while applying `x` for
+/// one step and then ramping it to zero at `d` per step (the jerk limit).
+fn ramp(v: f64, x: f64, d: f64, dt: f64) -> (f64, f64) {
+    let (mut vel, mut a, mut travel) = (v, x, 0.0);
+    let sign = x.signum();
+    loop {
+        travel += vel * dt + 0.5 * a * dt * dt;
+        vel += a * dt;
+        if a == 0.0 {
+            break;
+        }
+        let m = (a.abs() - d).max(0.0);
+        a = sign * m;
+        if m == 0.0 {
+            break;
+        }
+    }
+    (vel - v, travel)
+}
+
+/// Time of [`ramp`].
+fn ramp_time(x: f64, d: f64, dt: f64) -> f64 {
+    let n = ((x.abs() / d).ceil()).max(1.0);
+    n * dt
 }
 
 /// Largest `x` in `[lo, hi]` with `ok(x)`, for `ok` true below some threshold.
@@ -233,6 +319,7 @@ mod tests {
                 acceleration: 1e9,
                 jerk: 1e12,
             },
+            false,
         );
         assert!(!exact.saturated);
         let (mut q, mut v) = (s0.q, s0.v);
@@ -249,11 +336,62 @@ mod tests {
         assert!((exact.state.a - a).abs() < 1e-2, "{} vs {a}", exact.state.a);
     }
 
+    /// Steps toward a far reference, at rest or moving, from rest and from speed: the axis
+    /// reaches it within the limits and settles on it, without the growing swing of a net
+    /// that chases ω·error (which a 0.7 rad step once overshot to 1.3 rad).
+    #[test]
+    fn far_references_are_reached_without_a_swing() {
+        // (start position, start velocity, reference at t = 0, reference velocity)
+        for (q0, v0, r_start, u) in [
+            (0.0, 0.0, 0.7, 0.0),
+            (0.0, 0.0, -1.3, 0.0),
+            (0.0, 1.5, -0.2, 0.0),
+            (0.3, -1.8, 0.35, 0.0),
+            (0.0, 0.0, 0.01, 0.0),
+            (0.0, 0.0, 0.3, 1.0),
+            (0.0, 1.0, -0.4, -0.5),
+            (0.5, 0.0, 0.0, 0.8),
+        ] {
+            let mut s = AxisState {
+                q: q0,
+                v: v0,
+                a: 0.0,
+            };
+            let mut r = r_start;
+            let mut overshoot: f64 = 0.0;
+            let side = (r_start - q0).signum();
+            let mut saturated = false;
+            for k in 0..1000 {
+                let step = track(s, r, u, 50.0, DT, &LIM, saturated);
+                saturated = step.saturated;
+                let next = step.state;
+                assert!(next.v.abs() <= LIM.velocity * (1.0 + 1e-6), "{k}: {next:?}");
+                assert!(
+                    next.a.abs() <= LIM.acceleration * (1.0 + 1e-9),
+                    "{k}: {next:?}"
+                );
+                r += u * DT;
+                s = next;
+                if (r_start - q0).abs() > 0.05 {
+                    overshoot = overshoot.max((s.q - (r - 2.0 * u / 50.0)) * side);
+                }
+            }
+            let case = format!("from {q0} at {v0} to {r_start} moving at {u}");
+            // Behind a moving reference the servo settles at its ramp lag 2u/ω.
+            let r = r - 2.0 * u / 50.0;
+            assert!(
+                (s.q - r).abs() < 1e-6 && (s.v - u).abs() < 1e-6,
+                "{case}: ends at {s:?}, reference {r}"
+            );
+            assert!(overshoot < 0.01, "{case}: overshoot {overshoot}");
+        }
+    }
+
     #[test]
     fn saturated_steps_respect_all_limits() {
         let mut s = AxisState::default();
         for _ in 0..200 {
-            let next = track(s, 1.0, 0.0, 50.0, DT, &LIM).state;
+            let next = track(s, 1.0, 0.0, 50.0, DT, &LIM, true).state;
             assert!(next.v.abs() <= LIM.velocity * (1.0 + 1e-6));
             assert!(next.a.abs() <= LIM.acceleration * (1.0 + 1e-9));
             assert!(

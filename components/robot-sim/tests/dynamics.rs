@@ -346,6 +346,37 @@ fn setpoint_loss_extrapolates_then_brakes_and_reports() {
     assert_eq!(s.counters.setpoint_timeouts, 1);
 }
 
+/// After a set-point time-out the stop runs to rest: a stream that resumes mid-brake — its
+/// sender never saw the robot brake, so continuing it would be a jump — is ignored, not a
+/// violation; at rest, a set-point at the actual position resumes.
+#[test]
+fn a_timeout_stop_ignores_set_points_until_at_rest() {
+    let config = RobotConfig::default();
+    let (mut r, mut q, v) = cruising(&config, 1.2);
+    for _ in 0..config.setpoint_timeout_cycles {
+        r.step(None);
+        q[0] += v * DT;
+    }
+    assert_eq!(r.state().mode, MotionMode::Braking);
+    let mut prev = *r.state();
+    let mut ignored = 0;
+    while r.state().mode == MotionMode::Braking {
+        q[0] += v * DT; // the stream goes on as if nothing happened
+        let s = *r.step(Some(&q));
+        assert_within_limits(&prev, &s, "braking with a stream");
+        ignored += 1;
+        prev = s;
+    }
+    let s = *r.state();
+    assert_eq!(s.mode, MotionMode::Holding);
+    assert_eq!(s.counters.violations.total(), 0);
+    assert_eq!(s.counters.ignored_setpoints, ignored);
+    let here = s.position;
+    r.step(Some(&here));
+    assert_eq!(r.state().mode, MotionMode::Tracking);
+    assert_eq!(r.state().counters.violations.total(), 0);
+}
+
 #[test]
 fn hold_policy_stops_the_reference_and_makes_resuming_at_speed_a_violation() {
     let config = RobotConfig {

@@ -451,6 +451,7 @@ impl RsiDriverComponent {
         let feedback = Feedback {
             actual: frame.actual,
             commanded: frame.setpoint,
+            late: frame.delay,
         };
         let target = self
             .follower

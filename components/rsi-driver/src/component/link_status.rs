@@ -70,6 +70,10 @@ pub struct RsiLinkStatus {
     pub robot_not_following: u64,
     /// Cycles yielding to a robot that does not follow.
     pub yielding_cycles: u64,
+    /// Frames after a missed answer, continued from the robot's commanded motion.
+    pub reanchored: u64,
+    /// Of those, frames whose set-point could be rejoined without braking.
+    pub rejoined: u64,
     /// Times the robot's schedule estimate was restarted.
     pub schedule_restarts: u64,
     /// IPOC of the latest frame.
@@ -108,6 +112,8 @@ impl Default for RsiLinkStatus {
             rejected_setpoints: 0,
             robot_not_following: 0,
             yielding_cycles: 0,
+            reanchored: 0,
+            rejoined: 0,
             schedule_restarts: 0,
             last_ipoc: 0,
             mode: ShaperMode::Idle as u32,
@@ -144,6 +150,8 @@ impl RsiLinkStatus {
         self.rejected_setpoints = shaper.rejected;
         self.robot_not_following = shaper.not_following;
         self.yielding_cycles = shaper.yielding;
+        self.reanchored = shaper.reanchored;
+        self.rejoined = shaper.rejoined;
     }
 
     /// The shaper mode as the enum.
@@ -190,8 +198,9 @@ impl RsiLinkStatus {
         let _ = write!(
             s,
             "; late answers (robot) {} ipoc jumps {} sessions {}; cycles tracking {} holding {} \
-             braking {} yielding {}, set-point losses {} refused {}, robot not following {}; \
-             schedule restarts {}; answer p50/p99/max {:.0}/{:.0}/{:.0} µs",
+             braking {} yielding {}, set-point losses {} refused {}, robot not following {}, \
+             re-anchored {} (rejoined {}); schedule restarts {}; answer p50/p99/max \
+             {:.0}/{:.0}/{:.0} µs",
             self.late_answers,
             self.ipoc_jumps,
             self.sessions,
@@ -202,6 +211,8 @@ impl RsiLinkStatus {
             self.setpoint_losses,
             self.rejected_setpoints,
             self.robot_not_following,
+            self.reanchored,
+            self.rejoined,
             self.schedule_restarts,
             answer.p50,
             answer.p99,

@@ -8,7 +8,10 @@
 //!   braking ramp within the configured deceleration, a set-point that jumps (faster than
 //!   the velocity bound, or away from the robot when resuming) is refused, and a robot that
 //!   stopped taking the set-points (faulted or halted on its own side) is followed to rest
-//!   instead of being commanded. Nothing allocates.
+//!   instead of being commanded. A robot that missed an answer (it came late: the robot's
+//!   late counter grew) moved on its own for that cycle; the shaper continues from what the
+//!   robot was commanded, not from what it sent, so the next target is a step the robot can
+//!   take. Nothing allocates.
 
 use kiste_interfaces::{AXES, JointSetpoint, Joints, robot_faults};
 
@@ -34,7 +37,14 @@ pub struct Feedback {
     pub actual: Joints,
     /// The robot's commanded axis positions (`ASPos`), if the frames carry them.
     pub commanded: Option<Joints>,
+    /// The robot's count of late answers (`Delay`), if the frames carry it: when it grew, the
+    /// robot did not take the last answer.
+    pub late: Option<u64>,
 }
+
+/// Velocity and acceleration margin, relative to the limits, of a set-point that rejoins the
+/// stream after the robot missed an answer.
+pub const REJOIN_MARGIN: f64 = 0.9;
 
 /// Set-points kept for evaluation (32 × 12 ms ≈ 380 ms of history).
 pub const RING_LEN: usize = 32;
@@ -250,6 +260,10 @@ pub struct ShaperCounters {
     pub not_following: u64,
     /// Cycles yielding to a robot that does not follow.
     pub yielding: u64,
+    /// Frames after a missed answer, continued from the robot's commanded motion.
+    pub reanchored: u64,
+    /// Of those, frames whose set-point could be rejoined (the rest started a braking ramp).
+    pub rejoined: u64,
 }
 
 /// Turns evaluated set-points into targets, one per robot cycle.
@@ -296,6 +310,9 @@ pub struct Shaper {
     /// target (rebase without `ASPos`).
     settled: u32,
     previous_actual: Option<Joints>,
+    /// The robot's commanded position and late count in the previous frame.
+    previous_commanded: Option<Joints>,
+    previous_late: Option<u64>,
     counters: ShaperCounters,
 }
 
@@ -313,6 +330,8 @@ impl Shaper {
             off_target: 0,
             settled: 0,
             previous_actual: None,
+            previous_commanded: None,
+            previous_late: None,
             counters: ShaperCounters::default(),
         }
     }
@@ -328,6 +347,8 @@ impl Shaper {
         self.off_target = 0;
         self.settled = 0;
         self.previous_actual = None;
+        self.previous_commanded = None;
+        self.previous_late = None;
     }
 
     /// Ends the session.
@@ -386,7 +407,20 @@ impl Shaper {
         let dt = self.limits.cycle * f64::from(frames.max(1));
         let candidate = candidate.filter(|q| q.iter().all(|v| v.is_finite()));
         self.refused = false;
+        let missed = self.missed_answer(feedback, dt);
         let at_rest = self.observe_robot(feedback);
+        let mut rejoin = false;
+        if let Some((commanded, velocity)) = missed {
+            rejoin = self.reanchor(commanded, velocity);
+        } else if let Some(commanded) = feedback.and_then(|fb| fb.commanded)
+            && self.mode == ShaperMode::Stopped
+            && !within(&commanded, &self.target, &[FOLLOW_TOLERANCE; AXES])
+        {
+            // Stopped, the robot commands where it stopped (on its own, away from the held
+            // target): hold that, anything else would be a jump. (Holding at the start of a
+            // session holds the robot's own start position.)
+            self.reanchor(commanded, [0.0; AXES]);
+        }
         if self.off_target >= NOT_FOLLOWING_FRAMES
             && !matches!(self.mode, ShaperMode::Idle | ShaperMode::Yielding)
         {
@@ -420,7 +454,13 @@ impl Shaper {
                     self.counters.rejected += 1;
                     self.refused = true;
                     self.start_braking(robot_faults::POSITION_LIMIT, dt);
+                } else if rejoin && !self.can_rejoin(&q, dt) {
+                    // The robot moved on its own: the stream is no longer a step away.
+                    self.start_braking(robot_faults::NOT_FOLLOWING, dt);
                 } else if within(&q, &self.target, &bound) {
+                    if rejoin {
+                        self.counters.rejoined += 1;
+                    }
                     self.follow(q, dt);
                 } else {
                     self.counters.rejected += 1;
@@ -457,6 +497,54 @@ impl Shaper {
             }
         }
         &self.target
+    }
+
+    /// The robot's commanded position and velocity if this frame shows it missed the last
+    /// answer: its late count grew and its commanded position is not the target sent.
+    fn missed_answer(&mut self, feedback: Option<&Feedback>, dt: f64) -> Option<(Joints, Joints)> {
+        let fb = feedback?;
+        let previous_late = std::mem::replace(&mut self.previous_late, fb.late);
+        let previous = std::mem::replace(&mut self.previous_commanded, fb.commanded);
+        let commanded = fb.commanded?;
+        let grew = matches!((previous_late, fb.late), (Some(a), Some(b)) if b > a);
+        if !grew || within(&commanded, &self.target, &[FOLLOW_TOLERANCE; AXES]) {
+            return None;
+        }
+        let mut velocity = [0.0; AXES];
+        if let Some(p) = previous {
+            for i in 0..AXES {
+                velocity[i] = (commanded[i] - p[i]) / dt;
+            }
+        }
+        Some((commanded, velocity))
+    }
+
+    /// Continues from the robot's commanded motion after a missed answer; returns whether the
+    /// stream may be rejoined this cycle (the shaper was tracking).
+    fn reanchor(&mut self, commanded: Joints, velocity: Joints) -> bool {
+        let moving = match self.mode {
+            ShaperMode::Tracking | ShaperMode::Braking => true,
+            ShaperMode::Holding | ShaperMode::Stopped => false,
+            ShaperMode::Idle | ShaperMode::Yielding => return false,
+        };
+        self.counters.reanchored += 1;
+        self.target = commanded;
+        self.velocity = if moving { velocity } else { [0.0; AXES] };
+        self.acceleration = [0.0; AXES];
+        // What the robot reports is now what was sent: not a sign of not following.
+        self.off_target = 0;
+        self.mode == ShaperMode::Tracking
+    }
+
+    /// Whether `q` is a step the robot can take from the re-anchored target and velocity:
+    /// velocity and acceleration within [`REJOIN_MARGIN`] of the limits.
+    fn can_rejoin(&self, q: &Joints, dt: f64) -> bool {
+        (0..AXES).all(|i| {
+            let v = (q[i] - self.target[i]) / dt;
+            let a = (v - self.velocity[i]) / dt;
+            v.abs() <= REJOIN_MARGIN * self.limits.max_velocity[i]
+                && a.abs() <= REJOIN_MARGIN * self.limits.deceleration[i]
+        })
     }
 
     /// Takes in the robot's report: counts frames whose commanded position is off the target
@@ -799,6 +887,7 @@ mod tests {
         let mut fb = Feedback {
             actual: start,
             commanded: Some(start),
+            late: None,
         };
         let mut q = start;
         s.step(Some(q), 1, Some(&fb));
@@ -843,6 +932,104 @@ mod tests {
         assert_eq!(s.mode(), ShaperMode::Tracking);
     }
 
+    /// Tracks a 1 rad/s ramp on axis 0 that the robot takes exactly; returns the stream
+    /// position and the feedback of the last frame.
+    fn tracking_at_speed(s: &mut Shaper) -> (Joints, Feedback) {
+        let start = [0.2; AXES];
+        s.begin(start);
+        let mut fb = Feedback {
+            actual: start,
+            commanded: Some(start),
+            late: Some(0),
+        };
+        let mut q = start;
+        s.step(Some(q), 1, Some(&fb));
+        for _ in 0..20 {
+            fb.commanded = Some(*s.target());
+            q[0] += 0.012;
+            s.step(Some(q), 1, Some(&fb));
+        }
+        fb.commanded = Some(*s.target());
+        (q, fb)
+    }
+
+    #[test]
+    fn after_a_missed_answer_the_next_target_continues_the_robots_own_motion() {
+        // The robot missed two answers and extrapolated its last commanded velocity; the
+        // stream meanwhile accelerated. Continuing from what the driver sent would jump
+        // (the robot would see an acceleration far beyond its limits); the driver continues
+        // from the robot's commanded motion: rejoining where the step is feasible, braking
+        // otherwise.
+        for stream_acceleration in [0.0, 0.3, 40.0] {
+            let mut s = Shaper::new(limits());
+            let (mut q, mut fb) = tracking_at_speed(&mut s);
+            let sent = *s.target();
+            let mut commanded = fb.commanded.unwrap();
+            let v_robot = 1.0;
+            let mut v_stream = 1.0;
+            for _ in 0..2 {
+                // answers that came late: the driver sent them, the robot did not take them
+                v_stream += stream_acceleration * 0.012;
+                q[0] += v_stream * 0.012;
+                s.step(Some(q), 1, Some(&fb));
+                commanded[0] += v_robot * 0.012;
+                fb.commanded = Some(commanded);
+                fb.late = fb.late.map(|n| n + 1);
+            }
+            assert_ne!(*s.target(), sent);
+            let before = commanded[0];
+            v_stream += stream_acceleration * 0.012;
+            q[0] += v_stream * 0.012;
+            let target = s.step(Some(q), 1, Some(&fb))[0];
+            let v = (target - before) / 0.012;
+            let a = (v - v_robot) / 0.012;
+            let case = format!("stream accelerating at {stream_acceleration} rad/s²");
+            assert!(
+                a.abs() <= limits().deceleration[0],
+                "{case}: {a} rad/s² seen by the robot"
+            );
+            let c = *s.counters();
+            if stream_acceleration == 0.0 {
+                // The robot's extrapolation is what was sent: nothing to continue from.
+                assert_eq!((c.reanchored, target), (0, q[0]), "{case}");
+            } else if stream_acceleration < 10.0 {
+                assert!(c.reanchored >= 1, "{case}");
+                assert_eq!(s.mode(), ShaperMode::Tracking, "{case}");
+                assert_eq!((target, c.rejoined), (q[0], 1), "{case}");
+            } else {
+                assert!(c.reanchored >= 1, "{case}");
+                assert_eq!(s.mode(), ShaperMode::Braking, "{case}");
+                assert_eq!(s.faults(), robot_faults::NOT_FOLLOWING, "{case}");
+            }
+            // The robot follows again: no further re-anchoring, not "not following".
+            fb.commanded = Some(*s.target());
+            s.step(Some(q), 1, Some(&fb));
+            assert_eq!(s.counters().reanchored, c.reanchored, "{case}");
+            assert_eq!(s.counters().not_following, 0, "{case}");
+        }
+    }
+
+    #[test]
+    fn stopped_where_the_robot_stopped_on_its_own_is_held() {
+        let mut s = Shaper::new(limits());
+        let (_, mut fb) = tracking_at_speed(&mut s);
+        // The stream ends: the driver brakes to rest, the robot following.
+        while s.mode() != ShaperMode::Stopped {
+            s.step(None, 1, Some(&fb));
+            fb.commanded = Some(*s.target());
+        }
+        let held = *s.target();
+        // The robot stopped elsewhere on its own (it braked after missing answers and now
+        // commands where it stands): the driver holds that, not its own old target.
+        let mut elsewhere = held;
+        elsewhere[0] += 0.05;
+        fb.actual = elsewhere;
+        fb.commanded = Some(elsewhere);
+        assert_eq!(*s.step(None, 1, Some(&fb)), elsewhere);
+        assert_eq!(s.mode(), ShaperMode::Stopped);
+        assert_eq!(s.counters().not_following, 0);
+    }
+
     #[test]
     fn without_commanded_positions_a_robot_at_rest_elsewhere_is_rebased_to() {
         let mut s = Shaper::new(limits());
@@ -850,6 +1037,7 @@ mod tests {
         let fb = Feedback {
             actual: [0.01; AXES],
             commanded: None,
+            late: None,
         };
         for _ in 0..SETTLED_FRAMES {
             s.step(None, 1, Some(&fb));
