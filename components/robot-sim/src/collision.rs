@@ -110,9 +110,15 @@ pub struct CollisionMonitor {
     contact: Option<Contact>,
     version: Option<u64>,
     refused: u64,
-    /// The first collisions' contacts with the robot's position, for the stop report.
-    first: [Option<(Contact, Joints)>; FIRST_CONTACTS],
+    /// The held parcel's id and the TCP height when the scene first reported it held.
+    held_since: Option<(u32, f64)>,
+    /// The first collisions, for the stop report.
+    first: [Option<FirstContact>; FIRST_CONTACTS],
 }
+
+/// A collision kept for the stop report: the contact, the robot's position, and the held
+/// parcel (its id and how far it had been lifted) if it was the held parcel that hit.
+type FirstContact = (Contact, Joints, Option<(u32, f64)>);
 
 /// Collisions whose contact is kept for [`CollisionMonitor::first_contacts`].
 pub const FIRST_CONTACTS: usize = 8;
@@ -144,6 +150,7 @@ impl CollisionMonitor {
             contact: None,
             version: None,
             refused: 0,
+            held_since: None,
             first: [None; FIRST_CONTACTS],
         })
     }
@@ -181,8 +188,13 @@ impl CollisionMonitor {
         }
         self.query.held = None;
         self.held_in_sample = None;
-        if header.attached != NO_PARCEL {
+        if header.attached == NO_PARCEL {
+            self.held_since = None;
+        } else {
             let tcp = pose(&header.gripper_pose).ok_or("gripper_pose is not finite")?;
+            if self.held_since.is_none_or(|(id, _)| id != header.attached) {
+                self.held_since = Some((header.attached, tcp.translation.z));
+            }
             if let Some(p) = parcels.iter().find(|p| p.id == header.attached) {
                 let at = pose(&p.pose).ok_or("the held parcel's pose is not finite")?;
                 let mut held = HeldParcel::from_poses(&tcp, &at, Vector3::from(p.size));
@@ -221,7 +233,11 @@ impl CollisionMonitor {
         }
         if started {
             if let (Some(c), Some(slot)) = (contact, self.first.get_mut(self.collisions as usize)) {
-                *slot = Some((c, *q));
+                let held = (c.part == RobotPart::Held)
+                    .then_some(self.held_since)
+                    .flatten()
+                    .map(|(id, z)| (id, self.robot.tcp(q).translation.z - z));
+                *slot = Some((c, *q, held));
             }
             self.collisions += 1;
         }
@@ -255,10 +271,13 @@ impl CollisionMonitor {
         self.first
             .iter()
             .flatten()
-            .map(|(c, q)| {
+            .map(|(c, q, held)| {
                 let t = self.robot.tcp(q).translation;
+                let held = held
+                    .map(|(id, lift)| format!("; parcel {id}, lifted {lift:.3} m"))
+                    .unwrap_or_default();
                 format!(
-                    "{} at q = {q:.3?} (TCP at ({:.3}, {:.3}, {:.3}))",
+                    "{} at q = {q:.3?} (TCP at ({:.3}, {:.3}, {:.3}){held})",
                     self.describe(c),
                     t.x,
                     t.y,
