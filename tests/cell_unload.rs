@@ -141,8 +141,6 @@ fn the_cell_unloads_parcels_to_the_drop_off_without_collisions() {
 /// Vision, planner, strategy and collision model are killed with SIGKILL while picks are
 /// under way; each is restarted and the cycle recovers.
 #[test]
-#[ignore = "fails in about 1 of 3 runs: after the restarts the cup stops sealing (NoVacuum on \
-            every retry) until operator help; issue #6. Run with --run-ignored all"]
 fn killed_perception_and_planning_components_restart_and_the_cycle_recovers() {
     let sb = Sandbox::new("chaos");
     let spec = "vision@5s,planner@10s,strategy@15s,collision@20s";

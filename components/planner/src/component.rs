@@ -52,6 +52,9 @@ pub struct PlannerConfig {
     pub max_approach_distance: f64,
     /// Straight lift after gripping: the TCP ends this far above the grasp (m).
     pub lift_height: f64,
+    /// Where reachable and free, the lift goes on until a parcel `parcel_height` deep below
+    /// the grasp clears the container's rim by this much (m); `None`: `lift_height` only.
+    pub rim_clearance: Option<f64>,
     /// First part of the lift back out along the cup's axis, then straight up (m).
     pub lift_out: f64,
     /// A box higher than the grasped face this close to its flat top refuses the lift (m).
@@ -123,6 +126,7 @@ impl Default for PlannerConfig {
             approach_distance: p.approach_distance,
             max_approach_distance: p.max_approach_distance,
             lift_height: p.lift_height,
+            rim_clearance: p.rim_clearance,
             lift_out: p.lift_out,
             lift_guard: p.lift_guard,
             push_margin: p.push_margin,
@@ -167,6 +171,7 @@ impl PlannerConfig {
             approach_distance: self.approach_distance,
             max_approach_distance: self.max_approach_distance,
             lift_height: self.lift_height,
+            rim_clearance: self.rim_clearance,
             lift_out: self.lift_out,
             lift_guard: self.lift_guard,
             push_margin: self.push_margin,
@@ -229,6 +234,9 @@ impl PlannerConfig {
         positive("approach_distance", self.approach_distance)?;
         non_negative("max_approach_distance", self.max_approach_distance)?;
         positive("lift_height", self.lift_height)?;
+        if let Some(c) = self.rim_clearance {
+            non_negative("rim_clearance", c)?;
+        }
         non_negative("lift_out", self.lift_out)?;
         non_negative("lift_guard", self.lift_guard)?;
         non_negative("push_margin", self.push_margin)?;

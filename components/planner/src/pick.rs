@@ -41,6 +41,11 @@ pub struct PickParams {
     pub max_approach_distance: f64,
     /// Straight lift after gripping: the TCP ends this far above the grasp (m).
     pub lift_height: f64,
+    /// If set, the straight lift goes on (where reachable and free) until a parcel reaching
+    /// `parcel_height` below the grasp clears the container's rim by this much (m): the
+    /// transfer then starts above the walls, which a held parcel larger than its estimate
+    /// would otherwise meet when it swings sideways inside the container.
+    pub rim_clearance: Option<f64>,
     /// The lift's first part: this far back out along the cup's axis, then straight up (m;
     /// 0 = straight up only). A tilted parcel slides out along its own side faces.
     pub lift_out: f64,
@@ -113,6 +118,7 @@ impl Default for PickParams {
             approach_distance: 0.15,
             max_approach_distance: 0.0,
             lift_height: 0.5,
+            rim_clearance: Some(0.05),
             lift_out: 0.0,
             lift_guard: 0.0,
             push_margin: 0.0,
@@ -1052,10 +1058,15 @@ impl PickPlanner {
                 Translation3::from(grasp.translation.vector - Vector3::new(0.0, 0.0, h / 2.0)),
                 self.world.container_pose().rotation,
             );
+            // Gripped at its edge, the largest parcel reaches its whole footprint to any side.
             HeldParcel::from_poses(
                 &grasp,
                 &centre,
-                Vector3::new(p.max_parcel_footprint[0], p.max_parcel_footprint[1], h),
+                Vector3::new(
+                    2.0 * p.max_parcel_footprint[0],
+                    2.0 * p.max_parcel_footprint[1],
+                    h,
+                ),
             )
         };
         let holding_static = Checker {
@@ -1075,9 +1086,24 @@ impl PickPlanner {
         if p.lift_out > 0.0 {
             distances.push(0.0);
         }
-        let lift_line = distances.into_iter().find_map(|d| {
+        // Heights the lift ends at above the grasp: clear of the rim first (if configured).
+        let mut heights = vec![p.lift_height];
+        if let Some(clearance) = p.rim_clearance {
+            let container = self.world.cell().container();
+            let rim = self.world.container_pose()
+                * Point3::new(0.0, 0.0, container.wall_thickness + container.inner_size.z);
+            let clear = rim.z + p.parcel_height + clearance - grasp.translation.z;
+            if clear > p.lift_height {
+                heights.insert(0, clear);
+            }
+        }
+        let tries: Vec<(f64, f64)> = distances
+            .iter()
+            .flat_map(|&d| heights.iter().map(move |&h| (d, h)))
+            .collect();
+        let lift_line = tries.into_iter().find_map(|(d, height)| {
             let out = grasp * Translation3::new(0.0, 0.0, -d);
-            let rise = (p.lift_height - (out.translation.z - grasp.translation.z)).max(0.0);
+            let rise = (height - (out.translation.z - grasp.translation.z)).max(0.0);
             let lifted = Translation3::new(0.0, 0.0, rise) * out;
             let mut line = if d > 0.0 {
                 self.straight(&q_grasp, &grasp, &out, &holding_static)?;
@@ -1087,7 +1113,7 @@ impl PickPlanner {
             };
             let q_out = line.last().copied().unwrap_or(q_grasp);
             line.extend(self.straight(&q_out, &out, &lifted, &lifting)?);
-            Some(line)
+            Some((line, d > 0.0))
         });
         let out = grasp * Translation3::new(0.0, 0.0, -p.lift_out);
         let lifted = Translation3::new(
@@ -1095,7 +1121,7 @@ impl PickPlanner {
             0.0,
             (p.lift_height - (out.translation.z - grasp.translation.z)).max(0.0),
         ) * out;
-        let Some(lift_line) = lift_line else {
+        let Some((lift_line, lifted_out)) = lift_line else {
             if debug {
                 tracing::debug!(
                     candidate = c.id,
@@ -1271,11 +1297,18 @@ impl PickPlanner {
         // trajectory through it is free, checked as in its part of the plan
         // ([`crate::execution`]), else stopping at each of its waypoints (straight joint-space
         // lines).
-        let lift_validity = Both(&lifting, &holding_static);
+        // Blended, the lift is checked as it was planned: moved out along the cup's axis also
+        // as the largest parcel against the walls, straight up at its estimated sizes.
+        let lift_out_validity = Both(&lifting, &holding_static);
+        let lift_validity: &dyn StateValidity = if lifted_out {
+            &lift_out_validity
+        } else {
+            &lifting
+        };
         let parts: [(PickSegment, Joints, &[Joints], &dyn StateValidity); 7] = [
             (PickSegment::Approach, a[0], &a, approach_checker),
             (PickSegment::Approach, q_pre, &approach_line, &touching),
-            (PickSegment::Transfer, q_grasp, &lift_line, &lift_validity),
+            (PickSegment::Transfer, q_grasp, &lift_line, lift_validity),
             (PickSegment::Transfer, q_lifted, &t[1..], transfer_checker),
             (PickSegment::Transfer, q_above, &down_line, &placing),
             (PickSegment::Retreat, q_place, &up_line, &empty_after),

@@ -161,6 +161,25 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
                     >= g.translation.z + planner.params().lift_height - 1e-6
             })
             .unwrap();
+        // The straight lift goes on until the largest assumed parcel below the cup clears
+        // the container's rim, so that the transfer starts above the walls.
+        let container = planner.world().cell().container();
+        let rim = (planner.world().container_pose()
+            * nalgebra::Point3::new(0.0, 0.0, container.wall_thickness + container.inner_size.z))
+        .z;
+        let params = planner.params();
+        let clear = rim + params.parcel_height + params.rim_clearance.unwrap();
+        let lift_top = (approach_end + 1..wps.len())
+            .take_while(|&i| {
+                let t = robot.tcp(&wps[i].position).translation;
+                (t.x - g.translation.x).hypot(t.y - g.translation.y) < 1e-3
+            })
+            .map(|i| robot.tcp(&wps[i].position).translation.z)
+            .fold(f64::MIN, f64::max);
+        assert!(
+            lift_top >= clear - 1e-6,
+            "lifted to {lift_top:.3} m, the parcel clears the rim from {clear:.3} m"
+        );
         let step = planner.params().rrt.check_step;
         // The straight approach: the waypoints before the grasp with the TCP on its axis.
         let on_axis = |q: &[f64; 6]| {
