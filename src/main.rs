@@ -34,6 +34,8 @@ usage:
   kiste bench ipc [--samples N]             kiste ports vs raw iceoryx2, 64 B and 100k-point cloud
   kiste bench cell [--runs N]               laser scan, PMD frame and 40-parcel settling times
   kiste bench collision [--points N] [--checks N]  collision snapshot build time, checks/s (KR 150)
+  kiste bench planner [--queries N] [--seed S] [--budget S] [--cell FILE] [--gripper TOOL.ron]
+                                            pick planning: solved, time to first solution, path lengths
   kiste bench loop [--duration D] [--plot FILE.svg]
                                             the 12 ms loop of motion-rsi beside cyclictest
   kiste bench trajectory [--cases N] [--seed S]
