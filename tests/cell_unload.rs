@@ -37,29 +37,34 @@ fn unload(
         sb,
         name,
         &format!("max_picks: Some({picks}), max_failures: 8, "),
+        "",
         extra,
     )
 }
 
-/// As [`unload`], with `sequencer` (fields and a trailing comma) set in the sequencer's config.
+/// As [`unload`], with `sequencer_fields` and `scene_fields` (fields and a trailing comma)
+/// set in the sequencer's and the scene's config.
 fn unload_with(
     sb: &Sandbox,
     name: &str,
     sequencer_fields: &str,
+    scene_fields: &str,
     extra: &[&str],
 ) -> (serde_json::Value, String, String) {
     let deployment = repo_file("configs/parcel-cell.ron");
     assert!(deployment.matches("49153").count() >= 2);
     let sequencer = "type: \"sequencer\",\n            config: (";
+    let scene = "type: \"scene\",\n            config: (";
     assert!(
-        deployment.contains(sequencer),
-        "the sequencer entry changed shape"
+        deployment.contains(sequencer) && deployment.contains(scene),
+        "the sequencer or the scene entry changed shape"
     );
     let port = free_udp_port();
     let file = sb.file(
         "parcel-cell.ron",
         &deployment
             .replace(sequencer, &format!("{sequencer}{sequencer_fields}"))
+            .replace(scene, &format!("{scene}{scene_fields}"))
             .replace("49153", &port.to_string()),
     );
     let report_path = sb.dir.join("report.json");
@@ -185,5 +190,39 @@ fn a_killed_motion_generator_brakes_the_robot_and_the_cycle_continues() {
     assert!(link >= 1, "{}", r["components"]["rsi"]);
     for k in ["rsi", "robot", "sequencer", "planner"] {
         assert_eq!(r["components"][k]["restarts"], 0, "{k}");
+    }
+}
+
+/// The soak, shortened for CI: a container of two parcels, filled again whenever it is empty
+/// (`--refill`), unloaded twice. Every parcel reaches the drop-off, nothing collides, no
+/// message is lost, every component reports its memory, nothing is left behind. (The
+/// hour-long soak: `kiste deploy configs/parcel-cell.ron --duration 1h --refill`.)
+#[test]
+fn refilled_containers_are_unloaded_again_and_nothing_is_lost_or_left() {
+    const SOAK_PICKS: u64 = 4;
+    let sb = Sandbox::new("refill");
+    let (r, stdout, tail) = unload_with(
+        &sb,
+        "refill",
+        &format!("max_picks: Some({SOAK_PICKS}), max_failures: 8, empty_rescan_period: 1.0, "),
+        "parcels: Some(2), ",
+        &["--refill"],
+    );
+    assert_unloaded(&sb, &r, "refill", SOAK_PICKS, &stdout, &tail);
+    let scene_log = std::fs::read_to_string(sb.run_dir("refill").join("logs/scene.log"))
+        .expect("the scene's log");
+    // Emptied twice: refilled after the first, and after the second if the run lasted.
+    assert!(
+        scene_log.matches("container refilled").count() >= 1,
+        "{scene_log}"
+    );
+    for (name, c) in r["components"].as_object().unwrap() {
+        assert_eq!(c["restarts"], 0, "{name} restarted: {c}");
+        assert!(
+            !c["memory"]["samples"].as_array().unwrap().is_empty()
+                && c["memory"]["growth_after_warmup_kb"].is_i64(),
+            "{name}: {}",
+            c["memory"]
+        );
     }
 }

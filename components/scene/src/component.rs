@@ -972,6 +972,10 @@ pub struct SceneComponentConfig {
     /// cell file's generator (seed increased by one per refill); `None`: never. The cell
     /// file's contents must be `Generate`. `kiste deploy --refill` sets it.
     pub refill: Option<f64>,
+    /// Generate this many parcels (at start and on every refill) instead of the cell file's
+    /// `count`; the file's contents must be `Generate`. A short soak of the whole cycle
+    /// through refills (CI) takes a few parcels.
+    pub parcels: Option<usize>,
 }
 
 impl Default for SceneComponentConfig {
@@ -984,6 +988,7 @@ impl Default for SceneComponentConfig {
             max_parcels: 256,
             truth_file: None,
             refill: None,
+            parcels: None,
         }
     }
 }
@@ -1147,8 +1152,21 @@ impl Component for SceneComponent {
             .gripper
             .build("gripper")
             .map_err(|e| ComponentError::new(e.to_string()))?;
-        let scene = Scene::load_file(Path::new(&self.config.scene))
+        let mut desc = CellDescription::load(Path::new(&self.config.scene))
             .map_err(|e| ComponentError::new(format!("scene: {e}")))?;
+        if let Some(n) = self.config.parcels {
+            match &mut desc.contents {
+                Contents::Generate(g) => g.count = n,
+                Contents::Parcels(_) => {
+                    return Err(ComponentError::new(format!(
+                        "parcels: {} lists its parcels; a parcel count needs a `Generate` cell \
+                         file",
+                        self.config.scene
+                    )));
+                }
+            }
+        }
+        let scene = Scene::load(&desc).map_err(|e| ComponentError::new(format!("scene: {e}")))?;
         let mount = RobotMount::for_scene(&scene)
             .map_err(|e| ComponentError::new(format!("robot model: {e}")))?;
         tracing::info!(
@@ -1159,10 +1177,7 @@ impl Component for SceneComponent {
         );
         self.refill = match self.config.refill {
             None => None,
-            Some(_) => match CellDescription::load(Path::new(&self.config.scene))
-                .map_err(|e| ComponentError::new(format!("scene: {e}")))?
-                .contents
-            {
+            Some(_) => match desc.contents {
                 Contents::Generate(g) => Some((g, 0)),
                 Contents::Parcels(_) => {
                     return Err(ComponentError::new(format!(
