@@ -117,7 +117,23 @@ fn assert_unloaded(
     );
     assert_eq!(cell["final_state"], "Done", "{cell:#}");
     assert_eq!(cell["parcels_unloaded"], picks, "{cell:#}");
-    assert_eq!(cell["collisions"], 0, "{cell:#}\n{tail}");
+    // On a collision: what the simulated robot hit, and what the sequencer did about lost
+    // paths (the logs of this run).
+    let log_lines = |component: &str, needle: &str| {
+        std::fs::read_to_string(sb.run_dir(name).join(format!("logs/{component}.log")))
+            .unwrap_or_default()
+            .lines()
+            .filter(|l| l.contains(needle))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(
+        cell["collisions"],
+        0,
+        "{cell:#}\n{}\n{}\n{tail}",
+        log_lines("robot", "collision"),
+        log_lines("sequencer", "path lost")
+    );
     assert_eq!(cell["limit_violations"], 0, "{cell:#}");
     assert_eq!(cell["lost_messages"], 0, "{cell:#}");
     let reports = cell["picks"].as_array().unwrap();
