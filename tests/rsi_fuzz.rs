@@ -15,7 +15,9 @@ use kiste_rsi_driver::{
     DatagramOutcome, DriverConfig, ParseErrorKind, RECEIVE_CAPACITY, RsiDriver, SenElements,
     SenParser,
 };
-use rsi_support::{FUZZ_KINDS, Fuzz, Rng, count_after, free_udp_port, fuzzed, sent, valid_rob};
+use rsi_support::{
+    FUZZ_KINDS, Fuzz, Rng, count_after, free_udp_port, fuzzed, link_summary, sent, valid_rob,
+};
 
 const DATAGRAMS: usize = 100_000;
 /// At most this many datagrams without an answer before a valid frame is sent (flow control:
@@ -246,12 +248,8 @@ fn deployed_driver_survives_fuzzing_answers_valid_frames_and_counts_every_bad_on
     assert_eq!(sent(&report, "rsi", "setpoint_faults"), 0);
 
     // The summary the driver logs when it stops has the same counts, malformed ones by kind.
-    let log = std::fs::read_to_string(sb.run_dir("rsi-fuzz").join("logs").join("rsi.log"))
-        .expect("driver log");
-    let line = log
-        .lines()
-        .find(|l| l.contains("RSI link:"))
-        .unwrap_or_else(|| panic!("no link summary in the log:\n{log}"));
+    let line = link_summary(&sb.run_dir("rsi-fuzz"));
+    let line = line.as_str();
     assert_eq!(
         count_after(line, "malformed"),
         Some(c.malformed.total()),

@@ -10,8 +10,8 @@ mod rsi_support;
 
 use std::time::Duration;
 
-use common::{Sandbox, processes_mentioning};
-use rsi_support::{count_after, free_udp_port, sent};
+use common::{Sandbox, finished_report, processes_mentioning};
+use rsi_support::{count_after, free_udp_port, link_summary, sent};
 
 /// The deployment file on a free port, written into the sandbox.
 fn motion_rsi(sb: &Sandbox) -> std::path::PathBuf {
@@ -88,13 +88,7 @@ fn stalls_of_driver_and_controller_cause_no_limit_violation_and_motion_resumes()
         std::thread::sleep(Duration::from_millis(1800));
     }
     let out = sb.wait(run, Duration::from_secs(60));
-    assert!(
-        out.status.success(),
-        "deploy failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    let r = finished_report(&out, &report_path);
     let robot = &r["components"]["robot"];
     assert_eq!(sent(&r, "robot", "violations"), 0, "{robot:#}");
     assert!(sent(&r, "robot", "late") > 0, "the stalls were not noticed");
@@ -106,13 +100,8 @@ fn stalls_of_driver_and_controller_cause_no_limit_violation_and_motion_resumes()
         "robot cycles {cycles}, frames answered {frames}"
     );
     // Motion resumed after each stall: the driver followed the stream most of the time.
-    let log = std::fs::read_to_string(sb.run_dir("motion-rsi").join("logs").join("rsi.log"))
-        .expect("driver log");
-    let line = log
-        .lines()
-        .find(|l| l.contains("RSI link:"))
-        .unwrap_or_else(|| panic!("no link summary:\n{log}"));
-    let tracking = count_after(line, "cycles tracking").expect("tracking cycles");
+    let line = link_summary(&sb.run_dir("motion-rsi"));
+    let tracking = count_after(&line, "cycles tracking").expect("tracking cycles");
     assert!(2 * tracking > frames, "{line}");
     assert!(
         sent(&r, "paths", "completed") > 0,
@@ -136,13 +125,7 @@ fn motion_over_rsi_runs_without_violations_or_time_outs() {
         .arg(&report_path)
         .output()
         .expect("run kiste deploy");
-    assert!(
-        out.status.success(),
-        "deploy failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    let r = finished_report(&out, &report_path);
     for name in ["paths", "generator", "rsi", "robot"] {
         let c = &r["components"][name];
         assert_eq!(c["state"], "running", "{name}: {c:#}");
@@ -189,18 +172,13 @@ fn motion_over_rsi_runs_without_violations_or_time_outs() {
     assert!(rt["cycles"].as_u64().unwrap() > 100, "{rt}");
     assert!(rt["deadline_misses"].as_u64().is_some(), "{rt}");
     // The driver's link summary reports the late answers as the robot counted them.
-    let log = std::fs::read_to_string(sb.run_dir("motion-rsi").join("logs").join("rsi.log"))
-        .expect("driver log");
-    let line = log
-        .lines()
-        .find(|l| l.contains("RSI link:"))
-        .unwrap_or_else(|| panic!("no link summary:\n{log}"));
-    let reported = count_after(line, "late answers (robot)").expect("late answers in summary");
+    let line = link_summary(&sb.run_dir("motion-rsi"));
+    let reported = count_after(&line, "late answers (robot)").expect("late answers in summary");
     assert!(
         reported <= late,
         "driver saw Delay {reported}, robot counted {late}"
     );
-    assert_eq!(count_after(line, "malformed"), Some(0), "{line}");
+    assert_eq!(count_after(&line, "malformed"), Some(0), "{line}");
     // Everything was cleaned up.
     assert_eq!(r["shm_left"].as_array().map(Vec::len), Some(0), "{r:#}");
     assert!(

@@ -174,6 +174,19 @@ impl Drop for Sandbox {
     }
 }
 
+/// The report a finished `kiste deploy … --report REPORT` wrote; panics with its stderr if
+/// the deployment failed.
+pub fn finished_report(out: &Output, report: &Path) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "deploy failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text =
+        std::fs::read_to_string(report).unwrap_or_else(|e| panic!("{}: {e}", report.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", report.display()))
+}
+
 /// Files in /dev/shm that start with `prefix`.
 pub fn shm_files(prefix: &str) -> Vec<String> {
     std::fs::read_dir("/dev/shm")

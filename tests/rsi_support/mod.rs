@@ -280,6 +280,17 @@ pub fn sent(report: &serde_json::Value, component: &str, port: &str) -> u64 {
         .unwrap_or_else(|| panic!("report has no {component}.{port}.sent: {report:#}"))
 }
 
+/// The link summary the RSI driver `rsi` of a deployment logged when it stopped (the line
+/// after `RSI link:`), from the deployment's run directory.
+pub fn link_summary(run_dir: &std::path::Path) -> String {
+    let path = run_dir.join("logs").join("rsi.log");
+    let log = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    log.lines()
+        .find(|l| l.contains("RSI link:"))
+        .unwrap_or_else(|| panic!("no link summary in {}:\n{log}", path.display()))
+        .to_string()
+}
+
 /// `name N` in a log line, e.g. the count after `truncated` in the driver's summary.
 pub fn count_after(line: &str, name: &str) -> Option<u64> {
     let i = line.find(&format!("{name} "))? + name.len() + 1;

@@ -677,29 +677,14 @@ impl RsiRobot {
     }
 
     /// `RSI_ON`: corrections are relative to the robot's commanded position from now on; the
-    /// controller's schedule starts at the next [`advance`](Self::advance).
+    /// controller's schedule starts at the next [`due`](Self::due).
     pub fn start(&mut self) {
         self.controller.start(self.robot.state());
         self.clock.reset();
     }
 
-    /// Runs the RSI cycles due at `now_ns` on the controller's schedule — one normally, the
-    /// missed ones too after a stall (each a full exchange with its own reply window) — and
-    /// returns how many ran; incidents go to `emit`.
-    pub fn advance(
-        &mut self,
-        now_ns: u64,
-        mut emit: impl FnMut(EventPort, RobotEvent),
-    ) -> std::io::Result<u64> {
-        let ticks = self.due(now_ns);
-        for k in ticks.first..ticks.first + ticks.count {
-            self.run_tick(k, &mut emit)?;
-        }
-        Ok(ticks.count)
-    }
-
-    /// The cycles of the controller's schedule due at `now_ns` (run each with
-    /// [`run_tick`](Self::run_tick)).
+    /// The cycles of the controller's schedule due at `now_ns` — one normally, the missed
+    /// ones too after a stall — to run each with [`run_tick`](Self::run_tick).
     pub fn due(&mut self, now_ns: u64) -> Ticks {
         self.clock.advance(now_ns, false)
     }

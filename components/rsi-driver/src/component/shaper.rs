@@ -260,7 +260,8 @@ pub struct ShaperCounters {
     pub not_following: u64,
     /// Cycles yielding to a robot that does not follow.
     pub yielding: u64,
-    /// Frames after a missed answer, continued from the robot's commanded motion.
+    /// Frames whose target was taken over from the robot's commanded motion: after a missed
+    /// answer, or stopped where the robot stopped on its own.
     pub reanchored: u64,
     /// Of those, frames whose set-point could be rejoined (the rest started a braking ramp).
     pub rejoined: u64,
