@@ -196,6 +196,12 @@ pub struct CollisionBox {
 
 /// The sequencer asks the planner for a pick: plan from `start` to the best reachable
 /// candidate of the newest ranked grasp list, checked against the newest snapshot.
+///
+/// Or, with `kind` [`PlanKind::Reconnect`], for the way back onto a path the robot left: a
+/// stop off the planned line (the motion generator stalled or restarted, the driver or the
+/// robot braked on its own ramp) leaves it where nothing was checked. The planner then plans
+/// from `start` to `goal`, a waypoint of the plan of `plan_request_id` in `segment`, with the
+/// checks that waypoint's part of that plan had (held parcel, cleared columns, padding).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("kiste::PlanRequest")]
@@ -219,6 +225,26 @@ pub struct PlanRequest {
     pub grasp_given: u32,
     /// The grasp to plan for when `grasp_given` is 1.
     pub grasp: GraspCandidate,
+    /// A [`PlanKind`] as `u32`.
+    pub kind: u32,
+    /// Reconnect: the [`PickSegment`] (as `u32`) the goal belongs to.
+    pub segment: u32,
+    /// Reconnect: the request whose plan the robot was following (0: none, a motion the
+    /// sequencer made itself such as the line to the scan pose; checked with the empty
+    /// gripper against the newest snapshot).
+    pub plan_request_id: u64,
+    /// Reconnect: the waypoint to get back to (rad).
+    pub goal: Joints,
+}
+
+wire_enum! {
+    /// What a [`PlanRequest`] asks for.
+    pub enum PlanKind {
+        /// A pick: approach, lift, transfer, place, retreat for a ranked or given grasp.
+        Pick = 0,
+        /// A checked way from where the robot stopped back to a waypoint of its path.
+        Reconnect = 1,
+    }
 }
 
 impl Default for PlanRequest {
@@ -233,6 +259,10 @@ impl Default for PlanRequest {
             skip: 0,
             grasp_given: 0,
             grasp: GraspCandidate::default(),
+            kind: PlanKind::Pick as u32,
+            segment: 0,
+            plan_request_id: 0,
+            goal: [0.0; crate::AXES],
         }
     }
 }

@@ -12,14 +12,21 @@
 //! request's and a snapshot with `version` ≥ the request's (any if 0) have arrived; then it is
 //! planned inside one `update` within its `budget_s` (capped at `max_budget_s`), so the
 //! component never blocks longer than that.
+//!
+//! A request of kind `Reconnect` asks for the way from where the robot stopped back to a
+//! waypoint of a plan it was following: the handler keeps its last plans with the snapshot
+//! each was made with and checks the way as that waypoint's part was checked
+//! ([`PickPlanner::reconnect`]).
 
+use std::collections::VecDeque;
 use std::path::Path;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use kiste_collision_model::ToolConfig;
 use kiste_interfaces::picking::{
     CollisionBox, CollisionSnapshotHeader, GraspCandidate, GraspListHeader, PickPlanHeader,
-    PlanRequest, PlanStatus, PlanWaypoint,
+    PickSegment, PlanKind, PlanRequest, PlanStatus, PlanWaypoint,
 };
 use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Input, Ports, Read, SliceInput,
@@ -31,7 +38,8 @@ use rand_chacha::rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::execution::ExecutionConfig;
-use crate::pick::{PickParams, PickPlanner};
+use crate::path::path_length;
+use crate::pick::{PickParams, PickPlan, PickPlanner, ReconnectFailure};
 use crate::rrt::RrtParams;
 
 /// Configuration of the `planner` component.
@@ -309,10 +317,30 @@ pub struct RequestHandler {
     planner: PickPlanner,
     list: Option<(GraspListHeader, Vec<GraspCandidate>)>,
     snapshot_version: Option<u64>,
+    /// The snapshot applied last (shared with the plans made with it).
+    snapshot: Option<Arc<Snapshot>>,
+    /// The last plans handed out, newest last: a way back onto one is checked as it was.
+    recent: VecDeque<StoredPlan>,
     max_budget_s: f64,
     wait_s: f64,
     seed: u64,
 }
+
+/// A snapshot sample as applied.
+struct Snapshot {
+    header: CollisionSnapshotHeader,
+    boxes: Vec<CollisionBox>,
+}
+
+/// A plan handed out, with the snapshot it was made with.
+struct StoredPlan {
+    request_id: u64,
+    plan: PickPlan,
+    snapshot: Option<Arc<Snapshot>>,
+}
+
+/// Plans kept for reconnection (the one being run and the one before it).
+const KEPT_PLANS: usize = 2;
 
 impl RequestHandler {
     /// A handler planning with `planner`; budgets capped at `max_budget_s`, requests wait at
@@ -322,6 +350,8 @@ impl RequestHandler {
             planner,
             list: None,
             snapshot_version: None,
+            snapshot: None,
+            recent: VecDeque::new(),
             max_budget_s,
             wait_s,
             seed,
@@ -341,6 +371,10 @@ impl RequestHandler {
     ) -> Result<(), kiste_collision_model::CollisionError> {
         self.planner.set_snapshot(header, boxes)?;
         self.snapshot_version = Some(header.version);
+        self.snapshot = Some(Arc::new(Snapshot {
+            header: *header,
+            boxes: boxes.to_vec(),
+        }));
         Ok(())
     }
 
@@ -353,23 +387,142 @@ impl RequestHandler {
     /// list or snapshot new enough, otherwise the plan header (status, `request_id` echoed)
     /// and its waypoints.
     pub fn handle(
-        &self,
+        &mut self,
         req: &PlanRequest,
         waited_s: f64,
     ) -> Option<(PickPlanHeader, Vec<PlanWaypoint>)> {
-        let answer = |status: PlanStatus, h: PickPlanHeader, w: Vec<PlanWaypoint>| {
-            Some((
-                PickPlanHeader {
-                    stamp_ns: kiste_realtime::time::monotonic_ns(),
-                    request_id: req.request_id,
-                    status: status as u32,
-                    waypoints: w.len() as u32,
-                    snapshot_version: self.snapshot_version.unwrap_or(0),
-                    ..h
-                },
-                w,
-            ))
+        match PlanKind::from_u32(req.kind) {
+            Some(PlanKind::Pick) => self.pick(req, waited_s),
+            Some(PlanKind::Reconnect) => Some(self.reconnect(req)),
+            None => Some(self.answer(
+                req,
+                PlanStatus::BadRequest,
+                PickPlanHeader::default(),
+                vec![],
+            )),
+        }
+    }
+
+    fn answer(
+        &self,
+        req: &PlanRequest,
+        status: PlanStatus,
+        h: PickPlanHeader,
+        w: Vec<PlanWaypoint>,
+    ) -> (PickPlanHeader, Vec<PlanWaypoint>) {
+        (
+            PickPlanHeader {
+                stamp_ns: kiste_realtime::time::monotonic_ns(),
+                request_id: req.request_id,
+                status: status as u32,
+                waypoints: w.len() as u32,
+                snapshot_version: self.snapshot_version.unwrap_or(0),
+                ..h
+            },
+            w,
+        )
+    }
+
+    /// A way back onto the path of `req.plan_request_id`'s plan (see the module docs).
+    fn reconnect(&mut self, req: &PlanRequest) -> (PickPlanHeader, Vec<PlanWaypoint>) {
+        let t0 = Instant::now();
+        let none = PickPlanHeader::default();
+        let segment = PickSegment::from_u32(req.segment);
+        let budget_ok = req.budget_s.is_finite() && req.budget_s > 0.0;
+        let (Some(segment), true, true, true) = (
+            segment,
+            budget_ok,
+            self.planner.within_limits(&req.start),
+            self.planner.within_limits(&req.goal),
+        ) else {
+            return self.answer(req, PlanStatus::BadRequest, none, Vec::new());
         };
+        let stored = (req.plan_request_id != 0)
+            .then(|| {
+                self.recent
+                    .iter()
+                    .position(|p| p.request_id == req.plan_request_id)
+            })
+            .flatten();
+        if req.plan_request_id != 0 && stored.is_none() {
+            tracing::warn!(
+                request = req.request_id,
+                plan = req.plan_request_id,
+                "reconnection to a plan not kept here (the planner restarted?): checked with \
+                 the empty gripper against the newest snapshot"
+            );
+            if segment == PickSegment::Transfer {
+                // Carrying: the held parcel is only known from its plan.
+                return self.answer(req, PlanStatus::NoPath, none, Vec::new());
+            }
+        }
+        // The plan's indices refer to the snapshot it was made with.
+        let current = self.snapshot.clone();
+        let planned_with = stored.and_then(|i| self.recent[i].snapshot.clone());
+        let swap = match (&planned_with, &current) {
+            (Some(a), Some(b)) => !Arc::ptr_eq(a, b),
+            (Some(_), None) => true,
+            _ => false,
+        };
+        if swap && let Some(s) = &planned_with {
+            // Applied before, so valid.
+            let _ = self.planner.set_snapshot(&s.header, &s.boxes);
+        }
+        let budget = req.budget_s.min(self.max_budget_s);
+        let deadline = Instant::now() + Duration::from_secs_f64(budget);
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ req.request_id);
+        let plan = stored.map(|i| &self.recent[i].plan);
+        let result = self
+            .planner
+            .reconnect(plan, &req.start, &req.goal, segment, deadline, &mut rng);
+        if swap && let Some(s) = &current {
+            let _ = self.planner.set_snapshot(&s.header, &s.boxes);
+        }
+        let planning_s = t0.elapsed().as_secs_f64();
+        match result {
+            Ok(path) => {
+                let mut full = vec![req.start];
+                full.extend_from_slice(&path);
+                let length = path_length(&full);
+                let wps = path
+                    .iter()
+                    .map(|q| PlanWaypoint {
+                        position: *q,
+                        segment: segment as u32,
+                        stop: 1,
+                    })
+                    .collect();
+                let h = PickPlanHeader {
+                    planning_s,
+                    raw_length: length,
+                    length,
+                    speed_scale: 1.0,
+                    ..none
+                };
+                self.answer(req, PlanStatus::Ok, h, wps)
+            }
+            Err(f) => {
+                tracing::warn!(
+                    request = req.request_id,
+                    plan = req.plan_request_id,
+                    "no way back onto the path: {f:?}"
+                );
+                let status = if f == ReconnectFailure::StartInCollision {
+                    PlanStatus::StartInCollision
+                } else {
+                    PlanStatus::NoPath
+                };
+                let h = PickPlanHeader { planning_s, ..none };
+                self.answer(req, status, h, Vec::new())
+            }
+        }
+    }
+
+    fn pick(
+        &mut self,
+        req: &PlanRequest,
+        waited_s: f64,
+    ) -> Option<(PickPlanHeader, Vec<PlanWaypoint>)> {
         let none = PickPlanHeader::default();
         let list_ok = req.grasp_given == 1
             || self
@@ -383,17 +536,17 @@ impl RequestHandler {
             if waited_s < self.wait_s {
                 return None;
             }
-            return answer(PlanStatus::NoSnapshot, none, Vec::new());
+            return Some(self.answer(req, PlanStatus::NoSnapshot, none, Vec::new()));
         }
         if !(req.budget_s.is_finite() && req.budget_s > 0.0) {
-            return answer(PlanStatus::BadRequest, none, Vec::new());
+            return Some(self.answer(req, PlanStatus::BadRequest, none, Vec::new()));
         }
         let budget = req.budget_s.min(self.max_budget_s);
         if !self.planner.within_limits(&req.start) {
-            return answer(PlanStatus::BadRequest, none, Vec::new());
+            return Some(self.answer(req, PlanStatus::BadRequest, none, Vec::new()));
         }
         if !self.planner.start_free(&req.start) {
-            return answer(PlanStatus::StartInCollision, none, Vec::new());
+            return Some(self.answer(req, PlanStatus::StartInCollision, none, Vec::new()));
         }
         let (candidates, cloud_sequence): (Vec<GraspCandidate>, u64) = if req.grasp_given == 1 {
             (vec![req.grasp], req.cloud_sequence)
@@ -409,7 +562,7 @@ impl RequestHandler {
             ..none
         };
         if candidates.is_empty() {
-            return answer(PlanStatus::NoCandidates, base, Vec::new());
+            return Some(self.answer(req, PlanStatus::NoCandidates, base, Vec::new()));
         }
         let deadline = Instant::now() + Duration::from_secs_f64(budget);
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ req.request_id);
@@ -434,7 +587,16 @@ impl RequestHandler {
                     speed_scale: plan.speed_scale,
                     ..base
                 };
-                answer(PlanStatus::Ok, h, plan.waypoints)
+                let waypoints = plan.waypoints.clone();
+                if self.recent.len() >= KEPT_PLANS {
+                    self.recent.pop_front();
+                }
+                self.recent.push_back(StoredPlan {
+                    request_id: req.request_id,
+                    plan,
+                    snapshot: self.snapshot.clone(),
+                });
+                Some(self.answer(req, PlanStatus::Ok, h, waypoints))
             }
             Err(f) => {
                 tracing::warn!(request = req.request_id, reasons = ?f.reasons, "no pick plan");
@@ -443,7 +605,7 @@ impl RequestHandler {
                     planning_s: f.planning_s,
                     ..base
                 };
-                answer(PlanStatus::NoPath, h, Vec::new())
+                Some(self.answer(req, PlanStatus::NoPath, h, Vec::new()))
             }
         }
     }

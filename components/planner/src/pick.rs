@@ -168,6 +168,37 @@ pub enum CandidateFailure {
     Timeout,
 }
 
+/// The world one check of a plan part runs in.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CheckWorld {
+    /// The static cell and every snapshot box.
+    Snapshot,
+    /// The static cell and the snapshot without these boxes (indices into the snapshot the
+    /// plan was made with).
+    Without(Vec<usize>),
+    /// The static cell alone.
+    Static,
+}
+
+/// How one part of a plan (a free-space path, a straight motion) was checked: free only
+/// where every `(world, query)` pair is. Kept with the plan so a way back onto the part
+/// ([`PickPlanner::reconnect`]) is checked as the part itself was.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PartCheck(pub Vec<(CheckWorld, Query)>);
+
+/// Why no way back onto a path was found ([`PickPlanner::reconnect`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ReconnectFailure {
+    /// The goal is not a waypoint of the plan in that segment.
+    UnknownGoal,
+    /// Where the robot stopped is not free even without the padding.
+    StartInCollision,
+    /// The goal is not free under its part's checks.
+    GoalInCollision,
+    /// No path within the budget.
+    NoPath,
+}
+
 /// A planned pick.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PickPlan {
@@ -209,6 +240,10 @@ pub struct PickPlan {
     pub speed_scale: f64,
     /// Parts of the plan run blended (their blended trajectory was free), and all parts.
     pub blended_runs: (usize, usize),
+    /// The checks of each part of the plan.
+    pub part_checks: Vec<PartCheck>,
+    /// For each waypoint, the index of its part in `part_checks`.
+    pub waypoint_parts: Vec<usize>,
 }
 
 /// No pick for any candidate.
@@ -317,6 +352,18 @@ impl Rectangle {
             angle: 0.0,
             half: [0.0; 2],
         })
+    }
+}
+
+/// Free only where every check is.
+struct AllOf<'a>(Vec<Checker<'a>>);
+
+impl StateValidity for AllOf<'_> {
+    fn is_free(&self, q: &Joints) -> bool {
+        self.0.iter().all(|c| c.is_free(q))
+    }
+    fn motion_free(&self, a: &Joints, b: &Joints, max_step: f64) -> bool {
+        self.0.iter().all(|c| c.motion_free(a, b, max_step))
     }
 }
 
@@ -873,6 +920,108 @@ impl PickPlanner {
         })
     }
 
+    /// A checked way from `from`, where the robot stopped off `plan`'s line, back to its
+    /// waypoint `goal` in `segment`: with the checks of the goal's part of the plan (held
+    /// parcel, cleared columns, padding), against the snapshot the plan was made with (the
+    /// planner's current one: the caller restores it). The straight joint-space line if that
+    /// is free, else RRT-Connect with shortcutting. Returns the waypoints after `from`, the
+    /// last one `goal`.
+    ///
+    /// Without a plan (`None`: a motion the sequencer made itself, or a plan lost with a
+    /// restart of the planner) the check is the empty gripper with the padding against the
+    /// whole snapshot, which refuses a way back into a grasped parcel's column: carrying, a
+    /// plan is needed.
+    ///
+    /// A stop within the padding of an obstacle is planned from without the padding.
+    pub fn reconnect(
+        &self,
+        plan: Option<&PickPlan>,
+        from: &Joints,
+        goal: &Joints,
+        segment: PickSegment,
+        deadline: Instant,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Vec<Joints>, ReconnectFailure> {
+        let p = &self.params;
+        let fallback = PartCheck(vec![(
+            CheckWorld::Snapshot,
+            Query {
+                padding: p.padding,
+                ..Query::default()
+            },
+        )]);
+        let checks = match plan {
+            Some(plan) => {
+                let k = plan
+                    .waypoints
+                    .iter()
+                    .position(|w| w.segment == segment as u32 && w.position == *goal)
+                    .ok_or(ReconnectFailure::UnknownGoal)?;
+                plan.waypoint_parts
+                    .get(k)
+                    .and_then(|&part| plan.part_checks.get(part))
+                    .ok_or(ReconnectFailure::UnknownGoal)?
+            }
+            None => &fallback,
+        };
+        let worlds: Vec<Option<CollisionWorld>> = checks
+            .0
+            .iter()
+            .map(|(w, _)| match w {
+                CheckWorld::Snapshot => None,
+                CheckWorld::Without(skip) => Some(self.world_without(skip)),
+                CheckWorld::Static => {
+                    Some(self.world_without(&(0..self.boxes.len()).collect::<Vec<_>>()))
+                }
+            })
+            .collect();
+        let all = |padded: bool| {
+            AllOf(
+                checks
+                    .0
+                    .iter()
+                    .zip(&worlds)
+                    .map(|((_, query), world)| Checker {
+                        robot: &self.robot,
+                        world: world.as_ref().unwrap_or(&self.world),
+                        query: Query {
+                            padding: if padded { query.padding } else { 0.0 },
+                            ..*query
+                        },
+                    })
+                    .collect(),
+            )
+        };
+        let padded = all(true);
+        let unpadded = all(false);
+        let validity = if padded.is_free(from) {
+            &padded
+        } else if unpadded.is_free(from) {
+            &unpadded
+        } else {
+            return Err(ReconnectFailure::StartInCollision);
+        };
+        if !validity.is_free(goal) {
+            return Err(ReconnectFailure::GoalInCollision);
+        }
+        if validity.motion_free(from, goal, p.rrt.check_step) {
+            return Ok(vec![*goal]);
+        }
+        let mut path = rrt_connect(validity, &self.bounds, from, goal, &p.rrt, rng, deadline)
+            .map_err(|_| ReconnectFailure::NoPath)?
+            .waypoints;
+        shortcut(
+            validity,
+            &mut path,
+            p.shortcut_attempts,
+            p.rrt.check_step,
+            rng,
+            deadline,
+        );
+        path.remove(0);
+        Ok(path)
+    }
+
     fn rrt(
         &self,
         checker: &Checker<'_>,
@@ -1305,6 +1454,28 @@ impl PickPlanner {
         } else {
             &lifting
         };
+        // The same checks as data, for a way back onto a part later.
+        let transfer_world = if transfer_cleared {
+            CheckWorld::Without(own.clone())
+        } else {
+            CheckWorld::Snapshot
+        };
+        let mut lift_checks = vec![
+            (CheckWorld::Without(lift_skip.clone()), holding.query),
+            (CheckWorld::Static, holding_walls.query),
+        ];
+        if lifted_out {
+            lift_checks.push((CheckWorld::Static, holding_static.query));
+        }
+        let part_checks = vec![
+            PartCheck(vec![(CheckWorld::Snapshot, approach_checker.query)]),
+            PartCheck(vec![(CheckWorld::Without(own.clone()), touching.query)]),
+            PartCheck(lift_checks),
+            PartCheck(vec![(transfer_world.clone(), carrying.query)]),
+            PartCheck(vec![(transfer_world, placing.query)]),
+            PartCheck(vec![(CheckWorld::Snapshot, empty_after.query)]),
+            PartCheck(vec![(CheckWorld::Snapshot, empty_after.query)]),
+        ];
         let parts: [(PickSegment, Joints, &[Joints], &dyn StateValidity); 7] = [
             (PickSegment::Approach, a[0], &a, approach_checker),
             (PickSegment::Approach, q_pre, &approach_line, &touching),
@@ -1332,14 +1503,17 @@ impl PickPlanner {
             .collect();
         let step = p.rrt.check_step;
         let mut wps: Vec<PlanWaypoint> = Vec::new();
+        let mut waypoint_parts: Vec<usize> = Vec::new();
         let mut blended = 0;
-        let push = |wps: &mut Vec<PlanWaypoint>, seg: PickSegment, q: &Joints, stop: bool| {
-            wps.push(PlanWaypoint {
-                position: *q,
-                segment: seg as u32,
-                stop: u32::from(stop),
-            })
-        };
+        let mut push =
+            |wps: &mut Vec<PlanWaypoint>, part: usize, seg: PickSegment, q: &Joints, stop: bool| {
+                waypoint_parts.push(part);
+                wps.push(PlanWaypoint {
+                    position: *q,
+                    segment: seg as u32,
+                    stop: u32::from(stop),
+                })
+            };
         // (The parts are not merged into one run per segment: measured in the cell, a
         // generator killed mid-retreat then left the robot braked near the drop-off with
         // the resent path cutting into the table, and a lift blended into the transfer swings
@@ -1348,7 +1522,7 @@ impl PickPlanner {
         for (k, (seg, from, run, validity)) in parts.into_iter().enumerate() {
             // The grasp and the place pose open their segments as a stop where the robot is.
             if k == 2 || k == 5 {
-                push(&mut wps, seg, &from, true);
+                push(&mut wps, k, seg, &from, true);
             }
             let free = |wps: &[Joints]| {
                 p.execution
@@ -1368,7 +1542,7 @@ impl PickPlanner {
             };
             blended += usize::from(blend);
             for (i, q) in chosen.iter().enumerate() {
-                push(&mut wps, seg, q, !blend || i + 1 == chosen.len());
+                push(&mut wps, k, seg, q, !blend || i + 1 == chosen.len());
             }
         }
         if wps.len() > p.max_waypoints {
@@ -1422,6 +1596,8 @@ impl PickPlanner {
             transfer_cleared,
             speed_scale: p.execution.speed_scale(),
             blended_runs: (blended, parts.len()),
+            part_checks,
+            waypoint_parts,
         })
     }
 }

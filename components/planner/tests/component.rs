@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use kiste_collision_model::{HierarchyParams, ToolGeometry, build_contents};
 use kiste_interfaces::picking::{
-    CollisionSnapshotHeader, GraspCandidate, GraspListHeader, PlanRequest, PlanStatus,
+    CollisionSnapshotHeader, GraspCandidate, GraspListHeader, PickSegment, PlanKind, PlanRequest,
+    PlanStatus,
 };
 use kiste_planner::bench::{bench_world, random_candidates};
 use kiste_planner::component::RequestHandler;
@@ -85,7 +86,7 @@ fn request(id: u64) -> PlanRequest {
 
 #[test]
 fn requests_are_answered_with_their_id_and_the_right_status() {
-    let (h, list) = setup();
+    let (mut h, list) = setup();
     // A plan: the two unreachable candidates are tried first, the third is planned.
     let (ph, wps) = h.handle(&request(11), 0.0).unwrap();
     assert_eq!(PlanStatus::from_u32(ph.status), Some(PlanStatus::Ok));
@@ -265,4 +266,82 @@ fn config_errors_name_the_field() {
     // Unknown fields are refused.
     assert!(ron::from_str::<PlannerConfig>("(seed: 2, speed: 3)").is_err());
     assert_eq!(ron::from_str::<PlannerConfig>("(seed: 2)").unwrap().seed, 2);
+}
+
+#[test]
+fn a_reconnection_is_checked_with_the_plan_it_rejoins() {
+    let (mut h, _) = setup();
+    let (ph, wps) = h.handle(&request(31), 0.0).unwrap();
+    assert_eq!(PlanStatus::from_u32(ph.status), Some(PlanStatus::Ok));
+    // A newer snapshot arrives meanwhile (empty: the parcel was taken); the way back is
+    // still checked against the snapshot the plan was made with.
+    let newer = CollisionSnapshotHeader {
+        version: 8,
+        container_pose: pose_to_msg(h.planner().world().container_pose()),
+        ..Default::default()
+    };
+    h.set_snapshot(&newer, &[]).unwrap();
+    let k = wps
+        .iter()
+        .rposition(|w| w.segment == PickSegment::Transfer as u32)
+        .unwrap();
+    let mut start = wps[k - 1].position;
+    start[0] += 0.01;
+    let back = PlanRequest {
+        kind: PlanKind::Reconnect as u32,
+        plan_request_id: 31,
+        segment: PickSegment::Transfer as u32,
+        goal: wps[k].position,
+        start,
+        ..request(32)
+    };
+    let (pr, way) = h.handle(&back, 0.0).unwrap();
+    assert_eq!(PlanStatus::from_u32(pr.status), Some(PlanStatus::Ok));
+    assert_eq!(pr.request_id, 32);
+    assert_eq!(way.last().unwrap().position, wps[k].position);
+    assert!(way.iter().all(|w| w.stop == 1 && w.segment == back.segment));
+    assert_eq!(
+        pr.snapshot_version, 8,
+        "the newest snapshot is current again"
+    );
+    // Carrying on a plan this planner does not know (it restarted): no way, the held
+    // parcel is known only from its plan.
+    let unknown = PlanRequest {
+        plan_request_id: 99,
+        ..PlanRequest {
+            request_id: 33,
+            ..back
+        }
+    };
+    assert_eq!(
+        h.handle(&unknown, 0.0).unwrap().0.status,
+        PlanStatus::NoPath as u32
+    );
+    // With the empty gripper, the line to the scan pose is checked against the newest
+    // snapshot.
+    let scan = PickParams::default().scan_pose;
+    let home = PlanRequest {
+        kind: PlanKind::Reconnect as u32,
+        plan_request_id: 0,
+        segment: PickSegment::Retreat as u32,
+        goal: scan,
+        start: scan,
+        ..request(34)
+    };
+    let (ph, way) = h.handle(&home, 0.0).unwrap();
+    assert_eq!(PlanStatus::from_u32(ph.status), Some(PlanStatus::Ok));
+    assert_eq!(way.len(), 1);
+    // An unknown kind or segment is a bad request.
+    for bad in [
+        PlanRequest {
+            kind: 7,
+            ..request(35)
+        },
+        PlanRequest { segment: 9, ..home },
+    ] {
+        assert_eq!(
+            h.handle(&bad, 0.0).unwrap().0.status,
+            PlanStatus::BadRequest as u32
+        );
+    }
 }

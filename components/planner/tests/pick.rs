@@ -443,3 +443,142 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
     );
     plan_with(0.03).unwrap_or_else(|f| panic!("pushed aside, the pick plans: {:?}", f.reasons));
 }
+
+#[test]
+fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
+    use kiste_planner::pick::ReconnectFailure;
+    let world = bench_world(&scene_file(), PickParams::default()).unwrap();
+    let planner = &world.planner;
+    let robot = planner.robot();
+    let scan = planner.params().scan_pose;
+    let step = planner.params().rrt.check_step;
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let candidates: Vec<GraspCandidate> = world
+        .faces
+        .iter()
+        .flat_map(|(_, f, h)| random_candidates(f, *h, 1, &mut rng))
+        .collect();
+    let deadline = || Instant::now() + Duration::from_secs(5);
+    let plan = planner
+        .plan(&scan, &candidates, deadline(), &mut rng)
+        .unwrap_or_else(|f| panic!("no plan: {:?}", f.reasons));
+    let wps = &plan.waypoints;
+    assert_eq!(plan.waypoint_parts.len(), wps.len());
+    let free_with = |w: &kiste_collision_model::CollisionWorld, q: &Query, path: &[[f64; 6]]| {
+        path.windows(2)
+            .all(|e| robot.segment_free(w, &e[0], &e[1], step, q).unwrap())
+    };
+
+    // Braked off the transfer between two of its free-space waypoints, carrying the parcel:
+    // back onto the waypoint it was heading for, every edge free with the held parcel.
+    let k = (1..wps.len())
+        .find(|&k| plan.waypoint_parts[k] == 3 && plan.waypoint_parts[k - 1] == 3)
+        .expect("a free-space transfer edge");
+    let (a, b) = (wps[k - 1].position, wps[k].position);
+    let mut braked = kiste_planner::lerp(&a, &b, 0.5);
+    braked[1] -= 0.04;
+    braked[2] += 0.03;
+    let way = planner
+        .reconnect(
+            Some(&plan),
+            &braked,
+            &b,
+            PickSegment::Transfer,
+            deadline(),
+            &mut rng,
+        )
+        .unwrap();
+    assert_eq!(*way.last().unwrap(), b);
+    let mut path = vec![braked];
+    path.extend_from_slice(&way);
+    let transfer_world = if plan.transfer_cleared {
+        planner.world_without(&plan.grasped_boxes)
+    } else {
+        planner.world().clone()
+    };
+    assert!(free_with(&transfer_world, &plan.transfer_query, &path));
+
+    // From over the drop-off back down into the container to the grasp's final approach: the
+    // straight joint-space line sweeps the lance through the container, so the way goes
+    // around; checked as the approach was (the grasped column cleared, the cup touching).
+    let approach_end = wps.iter().rposition(|w| w.segment == 0).unwrap();
+    let goal = wps[approach_end - 1].position;
+    assert_eq!(
+        plan.waypoint_parts[approach_end - 1],
+        1,
+        "on the straight approach"
+    );
+    let touching = Query {
+        tool_tip_clearance: planner.params().tip_clearance,
+        ..Query::default()
+    };
+    let cleared = planner.world_without(&plan.grasped_boxes);
+    let over_drop = wps[wps.iter().rposition(|w| w.segment == 1).unwrap()].position;
+    assert!(
+        !robot
+            .segment_free(&cleared, &over_drop, &goal, step, &touching)
+            .unwrap(),
+        "the straight line is blocked (else this case checks nothing)"
+    );
+    let way = planner
+        .reconnect(
+            Some(&plan),
+            &over_drop,
+            &goal,
+            PickSegment::Approach,
+            deadline(),
+            &mut rng,
+        )
+        .unwrap();
+    assert!(way.len() > 1, "a detour");
+    let mut path = vec![over_drop];
+    path.extend_from_slice(&way);
+    assert!(free_with(&cleared, &touching, &path));
+    assert!(path.iter().all(|q| planner.within_limits(q)));
+
+    // A goal that is not the plan's, and a stop in the grasped parcel's column for a part
+    // that keeps the column (the retreat): refused.
+    let retreat_goal = wps.last().unwrap().position;
+    assert_eq!(
+        planner.reconnect(
+            Some(&plan),
+            &braked,
+            &retreat_goal,
+            PickSegment::Transfer,
+            deadline(),
+            &mut rng
+        ),
+        Err(ReconnectFailure::UnknownGoal)
+    );
+    let q_grasp = wps[approach_end].position;
+    assert_eq!(
+        planner.reconnect(
+            Some(&plan),
+            &q_grasp,
+            &retreat_goal,
+            PickSegment::Retreat,
+            deadline(),
+            &mut rng
+        ),
+        Err(ReconnectFailure::StartInCollision)
+    );
+    // Without a plan (a line the sequencer made itself): the empty gripper against the
+    // snapshot, padded.
+    let way = planner
+        .reconnect(
+            None,
+            &over_drop,
+            &scan,
+            PickSegment::Retreat,
+            deadline(),
+            &mut rng,
+        )
+        .unwrap();
+    let mut path = vec![over_drop];
+    path.extend_from_slice(&way);
+    let padded = Query {
+        padding: planner.params().padding,
+        ..Query::default()
+    };
+    assert!(free_with(planner.world(), &padded, &path));
+}

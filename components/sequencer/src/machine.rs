@@ -20,8 +20,8 @@
 
 use kiste_interfaces::picking::{
     GraspCandidate, GraspListHeader, HelpRequest, PickFailure, PickPlanHeader, PickReport,
-    PickSegment, PlanRequest, PlanStatus, PlanWaypoint, SequencerEvent, SequencerEventKind,
-    SequencerState, VisionStatus,
+    PickSegment, PlanKind, PlanRequest, PlanStatus, PlanWaypoint, SequencerEvent,
+    SequencerEventKind, SequencerState, VisionStatus,
 };
 use kiste_interfaces::{
     JointSetpoint, Joints, MotionState, PathHeader, PathMode, PathRejectReason, PathRejection,
@@ -140,14 +140,40 @@ struct PathRun {
 enum Phase {
     Idle,
     Moving(PathRun),
-    Settling { until_ns: u64 },
-    Scanning { trigger_ns: u64 },
-    WaitRanked { since_ns: u64 },
-    WaitPlan { request: PlanRequest, since_ns: u64 },
-    Gripping { since_ns: u64 },
-    Releasing { until_ns: u64 },
-    WaitingForOperator { help: HelpRequest, since_ns: u64 },
-    EmptyWait { until_ns: u64 },
+    /// The robot left (or never was on) the checked line of `run`: once it is at rest, the
+    /// planner plans the way from there back to waypoint `from` of the path out.
+    Reconnecting {
+        run: PathRun,
+        from: usize,
+        request: Option<PlanRequest>,
+        since_ns: u64,
+    },
+    Settling {
+        until_ns: u64,
+    },
+    Scanning {
+        trigger_ns: u64,
+    },
+    WaitRanked {
+        since_ns: u64,
+    },
+    WaitPlan {
+        request: PlanRequest,
+        since_ns: u64,
+    },
+    Gripping {
+        since_ns: u64,
+    },
+    Releasing {
+        until_ns: u64,
+    },
+    WaitingForOperator {
+        help: HelpRequest,
+        since_ns: u64,
+    },
+    EmptyWait {
+        until_ns: u64,
+    },
     Done,
     Failed,
 }
@@ -156,7 +182,7 @@ impl Phase {
     fn wire(&self) -> SequencerState {
         match self {
             Phase::Idle | Phase::EmptyWait { .. } => SequencerState::Idle,
-            Phase::Moving(r) => match r.motion {
+            Phase::Moving(r) | Phase::Reconnecting { run: r, .. } => match r.motion {
                 Motion::ToScan => SequencerState::ToScanPose,
                 Motion::Approach => SequencerState::Approaching,
                 Motion::Transfer => SequencerState::Transferring,
@@ -326,6 +352,8 @@ pub struct Sequencer {
     segments: Segments,
     /// The speed scale of the plan being executed (its header's).
     plan_speed_scale: f64,
+    /// The request id of the plan being executed (a way back onto it is checked as it was).
+    plan_request: u64,
     attempt: Option<Attempt>,
     last_failure: PickFailure,
     vacuum_on_ns: u64,
@@ -354,6 +382,7 @@ impl Sequencer {
             operator: None,
             segments: Segments::default(),
             plan_speed_scale: 1.0,
+            plan_request: 0,
             attempt: None,
             last_failure: PickFailure::None,
             vacuum_on_ns: 0,
@@ -377,10 +406,10 @@ impl Sequencer {
         &self.config
     }
 
-    /// The motion being executed, if any.
+    /// The motion being executed (or being reconnected to), if any.
     pub fn motion(&self) -> Option<Motion> {
         match &self.phase {
-            Phase::Moving(r) => Some(r.motion),
+            Phase::Moving(r) | Phase::Reconnecting { run: r, .. } => Some(r.motion),
             _ => None,
         }
     }
@@ -525,6 +554,20 @@ impl Sequencer {
             waypoint: 0,
             resends: 0,
         };
+        if motion == Motion::ToScan {
+            // A line from wherever the robot is (after a failure, a backing out, a restart of
+            // the sequencer): checked by the planner first.
+            self.set_phase(
+                Phase::Reconnecting {
+                    run,
+                    from: 0,
+                    request: None,
+                    since_ns: now,
+                },
+                now,
+            );
+            return;
+        }
         self.send_path(&mut run, now);
         self.set_phase(Phase::Moving(run), now);
     }
@@ -568,6 +611,7 @@ impl Sequencer {
             skip,
             grasp_given: u32::from(grasp.is_some()),
             grasp: grasp.unwrap_or_default(),
+            ..PlanRequest::default()
         };
         self.out.plan_request = Some(request);
         self.plan = None;
@@ -648,7 +692,11 @@ impl Sequencer {
         }
         if let Some((h, wps)) = inputs.plan {
             let wanted = match &self.phase {
-                Phase::WaitPlan { request, .. } => request.request_id == h.request_id,
+                Phase::WaitPlan { request, .. }
+                | Phase::Reconnecting {
+                    request: Some(request),
+                    ..
+                } => request.request_id == h.request_id,
                 _ => false,
             };
             if wanted {
@@ -748,6 +796,12 @@ impl Sequencer {
                 }
             }
             Phase::Moving(run) => self.advance_motion(run, now),
+            Phase::Reconnecting {
+                run,
+                from,
+                request,
+                since_ns,
+            } => self.advance_reconnection(run, from, request, since_ns, now),
             Phase::Settling { until_ns } => {
                 if now >= until_ns {
                     self.trigger_scan(now);
@@ -980,6 +1034,7 @@ impl Sequencer {
         match plan {
             Ok(segments) => {
                 self.plan_speed_scale = header.speed_scale;
+                self.plan_request = request.request_id;
                 if let Some(a) = &mut self.attempt {
                     a.grasp = header.grasp;
                     a.rank = request.skip.saturating_add(header.rank);
@@ -1055,13 +1110,19 @@ impl Sequencer {
             }
             run.resends += 1;
             self.counters.resends += 1;
-            // Continue from the waypoint it was heading for.
+            // Continue from the waypoint it was heading for, over a way back the planner
+            // checked: the robot braked off the planned line.
             let from = run.waypoint.min(run.sent.len().saturating_sub(1));
-            run.sent.drain(..from);
-            run.mode = PathMode::StopAtEach;
-            tracing::info!(path = run.id, "path lost, sent again from waypoint {from}");
-            self.send_path(&mut run, now);
-            self.phase = Phase::Moving(run);
+            tracing::info!(
+                path = run.id,
+                "path lost; once the robot is at rest, the way back to waypoint {from} is planned"
+            );
+            self.phase = Phase::Reconnecting {
+                run,
+                from,
+                request: None,
+                since_ns: now,
+            };
             return;
         }
         if !done {
@@ -1078,6 +1139,96 @@ impl Sequencer {
             return;
         }
         self.motion_done(run.motion, now);
+    }
+
+    /// Waits for the robot to stop, asks the planner for the way back to waypoint `from` of
+    /// `run`'s path out, and sends that way and the rest of the path (stopping at each
+    /// waypoint: the planner checked the blended trajectory from the piece's start only).
+    fn advance_reconnection(
+        &mut self,
+        mut run: PathRun,
+        from: usize,
+        request: Option<PlanRequest>,
+        since_ns: u64,
+        now: u64,
+    ) {
+        if now.saturating_sub(since_ns) > (self.config.timeouts.motion * 1e9) as u64 {
+            tracing::warn!("no way back onto the path of {:?} in time", run.motion);
+            self.enter_failed(PickFailure::Timeout, now);
+            return;
+        }
+        let keep = |request| Phase::Reconnecting {
+            run: run.clone(),
+            from,
+            request,
+            since_ns,
+        };
+        let Some(request) = request else {
+            let Some(robot) = self
+                .robot
+                .filter(|r| r.velocity.iter().all(|v| v.abs() < 1e-3))
+            else {
+                self.phase = keep(None);
+                return;
+            };
+            let Some(&goal) = run.sent.get(from) else {
+                self.enter_failed(PickFailure::PathRefused, now);
+                return;
+            };
+            let (segment, plan_request_id) = match run.motion {
+                Motion::ToScan => (PickSegment::Retreat, 0),
+                Motion::Approach | Motion::BackOut => (PickSegment::Approach, self.plan_request),
+                Motion::Transfer => (PickSegment::Transfer, self.plan_request),
+                Motion::Retreat => (PickSegment::Retreat, self.plan_request),
+            };
+            let request = PlanRequest {
+                stamp_ns: now,
+                request_id: self.id(),
+                start: robot.position,
+                budget_s: self.config.plan_budget,
+                kind: PlanKind::Reconnect as u32,
+                segment: segment as u32,
+                plan_request_id,
+                goal,
+                ..PlanRequest::default()
+            };
+            self.out.plan_request = Some(request);
+            self.plan = None;
+            self.phase = keep(Some(request));
+            return;
+        };
+        let Some((header, wps)) = self.plan.take() else {
+            self.phase = keep(Some(request));
+            return;
+        };
+        if PlanStatus::from_u32(header.status) != Some(PlanStatus::Ok) || header.waypoints == 0 {
+            tracing::warn!(
+                "planner: no way back onto the path of {:?} ({})",
+                run.motion,
+                PlanStatus::from_u32(header.status).map_or("unknown status", |s| s.as_str())
+            );
+            self.enter_failed(PickFailure::PathRefused, now);
+            return;
+        }
+        let n = (header.waypoints as usize).min(wps.len());
+        let mut sent: Vec<Joints> = wps[..n].iter().map(|w| w.position).collect();
+        sent.extend_from_slice(&run.sent[from + 1..]);
+        if from > 0 || run.resends > 0 {
+            tracing::info!(
+                "back onto the path of {:?} at waypoint {from} over {n} checked waypoints",
+                run.motion
+            );
+        }
+        run.sent = sent;
+        run.mode = if n == 1 && from == 0 && run.resends == 0 {
+            // Nothing was lost: the straight line to the path's start was free, and the
+            // path runs as planned.
+            run.mode
+        } else {
+            PathMode::StopAtEach
+        };
+        self.send_path(&mut run, now);
+        self.phase = Phase::Moving(run);
     }
 
     fn motion_done(&mut self, motion: Motion, now: u64) {

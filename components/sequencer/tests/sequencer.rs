@@ -3,8 +3,8 @@
 
 use kiste_interfaces::picking::{
     GraspCandidate, GraspListHeader, HelpRequest, PickFailure, PickPlanHeader, PickReport,
-    PickSegment, PlanRequest, PlanStatus, PlanWaypoint, SequencerEvent, SequencerEventKind,
-    SequencerState, VisionStatus,
+    PickSegment, PlanKind, PlanRequest, PlanStatus, PlanWaypoint, SequencerEvent,
+    SequencerEventKind, SequencerState, VisionStatus,
 };
 use kiste_interfaces::{
     JointSetpoint, Joints, MotionState, PathHeader, PathMode, PathRejectReason, PathRejection,
@@ -223,6 +223,40 @@ impl Cell {
         );
     }
 
+    /// The planner answers the last request, a reconnection, with `way` (the last
+    /// waypoint the goal) or `status`.
+    fn reconnect(&mut self, status: PlanStatus, way: &[Joints]) {
+        let r = *self.requests.last().expect("a plan request");
+        assert_eq!(r.kind, PlanKind::Reconnect as u32, "{r:?}");
+        let wps: Vec<PlanWaypoint> = way
+            .iter()
+            .map(|&q| wp(q, PickSegment::from_u32(r.segment).unwrap(), 1))
+            .collect();
+        let header = PickPlanHeader {
+            stamp_ns: self.now + 5 * MS,
+            request_id: r.request_id,
+            status: status as u32,
+            waypoints: wps.len() as u32,
+            speed_scale: 1.0,
+            ..PickPlanHeader::default()
+        };
+        self.step_with(
+            5 * MS,
+            Inputs {
+                plan: Some((&header, &wps)),
+                ..Inputs::default()
+            },
+        );
+    }
+
+    /// The planner finds the straight line to the scan pose free.
+    fn line_to_scan_checked(&mut self) {
+        let r = *self.requests.last().expect("a plan request");
+        assert_eq!(r.goal, SCAN);
+        assert_eq!(r.plan_request_id, 0, "not a plan's path");
+        self.reconnect(PlanStatus::Ok, &[SCAN]);
+    }
+
     fn states_entered(&self) -> Vec<SequencerState> {
         self.events
             .iter()
@@ -305,6 +339,7 @@ fn happy_path_runs_every_state_of_the_cycle_and_reports_the_pick() {
     c.robot.position = [0.5, -1.0, 1.0, 0.0, 1.0, 0.0];
     c.step(MS);
     assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+    c.line_to_scan_checked();
     assert_eq!(positions(&c.last_path().1), [SCAN]);
     c.run_motion(Motion::ToScan);
     assert!(c.scans.is_empty(), "settles before scanning");
@@ -316,7 +351,7 @@ fn happy_path_runs_every_state_of_the_cycle_and_reports_the_pick() {
 
     let v = c.vision(VisionStatus::Ok, 5);
     assert_eq!(c.seq.state(), SequencerState::Planning);
-    assert!(c.requests.is_empty(), "waits for the ranked list");
+    assert_eq!(c.requests.len(), 1, "waits for the ranked list");
     c.ranked(&v, 3);
     let r = *c.requests.last().unwrap();
     assert_eq!((r.skip, r.grasp_given, r.cloud_sequence), (0, 0, 1));
@@ -611,6 +646,92 @@ fn vacuum_lost_while_carrying_finishes_the_motion_and_rescans() {
 }
 
 #[test]
+fn a_path_lost_while_carrying_is_resumed_over_the_planners_way_back() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    c.reach_approach();
+    let pick = c.requests.last().unwrap().request_id;
+    c.run_motion(Motion::Approach);
+    c.robot.vacuum_ok = 1;
+    c.step(100 * MS);
+    assert_eq!(c.seq.state(), SequencerState::Transferring);
+    assert_eq!(positions(&c.last_path().1), [LIFT]);
+    c.run_path();
+    // On the way to the drop-off the motion generator stalls: it aborts the path, the robot
+    // brakes off the planned line and is still moving.
+    let (h, _) = c.last_path();
+    assert_eq!(positions(&c.last_path().1), [DROP, PLACE]);
+    c.setpoint = JointSetpoint {
+        path_id: h.path_id,
+        state: MotionState::Moving as u32,
+        waypoint: 0,
+        ..JointSetpoint::default()
+    };
+    c.step(12 * MS);
+    let braked: Joints = [-0.5, -1.3, 1.45, 0.05, 1.25, 0.05];
+    c.robot.position = braked;
+    c.robot.velocity[0] = -0.3;
+    c.setpoint.state = MotionState::Aborted as u32;
+    let requests = c.requests.len();
+    let paths = c.paths.len();
+    c.step(12 * MS);
+    c.step(12 * MS);
+    assert_eq!(
+        (c.requests.len(), c.paths.len()),
+        (requests, paths),
+        "nothing is planned or sent while the robot still moves"
+    );
+    assert_eq!(c.seq.state(), SequencerState::Transferring);
+    c.robot.velocity[0] = 0.0;
+    c.step(12 * MS);
+    let r = *c.requests.last().unwrap();
+    assert_eq!(
+        (r.kind, r.plan_request_id, r.segment, r.start, r.goal),
+        (
+            PlanKind::Reconnect as u32,
+            pick,
+            PickSegment::Transfer as u32,
+            braked,
+            DROP
+        ),
+        "the way back to the waypoint it was heading for, checked as the transfer was"
+    );
+    assert_eq!(c.paths.len(), paths);
+    // The straight line is blocked: the planner's way has a detour.
+    let detour: Joints = [-0.8, -1.4, 1.5, 0.0, 1.2, 0.0];
+    c.reconnect(PlanStatus::Ok, &[detour, DROP]);
+    let (h2, w2) = c.last_path();
+    assert!(h2.path_id > h.path_id);
+    assert_eq!(positions(&w2), [detour, DROP, PLACE]);
+    assert_eq!(h2.mode, PathMode::StopAtEach as u32);
+    assert_eq!(c.seq.counters().resends, 1);
+    c.run_motion(Motion::Transfer);
+    assert_eq!(c.seq.state(), SequencerState::Releasing);
+
+    // No way back: the cycle stops where the robot stands (it holds no unchecked motion).
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    c.reach_approach();
+    let (h, _) = c.last_path();
+    c.setpoint = JointSetpoint {
+        path_id: h.path_id,
+        state: MotionState::Moving as u32,
+        waypoint: 1,
+        ..JointSetpoint::default()
+    };
+    c.step(12 * MS);
+    c.setpoint = JointSetpoint::default();
+    c.robot.position = [0.2, -1.1, 1.5, 0.0, 1.2, 0.1];
+    c.step(12 * MS);
+    assert_eq!(c.requests.last().unwrap().goal, PRE);
+    let paths = c.paths.len();
+    c.reconnect(PlanStatus::NoPath, &[]);
+    assert_eq!(c.seq.state(), SequencerState::Failed);
+    assert_eq!(c.paths.len(), paths);
+    assert_eq!(c.failures(), [PickFailure::PathRefused]);
+}
+
+#[test]
 fn stale_answers_of_restarted_peers_are_ignored() {
     let mut c = Cell::new(config());
     c.reach_scan();
@@ -682,6 +803,27 @@ fn stale_answers_of_restarted_peers_are_ignored() {
     c.step(12 * MS);
     c.setpoint = JointSetpoint::default(); // restarted: path 0, Idle
     c.step(12 * MS);
+    // The way back to the waypoint it was heading for is the planner's, checked as the
+    // plan's approach was.
+    let pick = c
+        .requests
+        .iter()
+        .rev()
+        .find(|r| r.kind == PlanKind::Pick as u32)
+        .unwrap()
+        .request_id;
+    let r = *c.requests.last().unwrap();
+    assert_eq!(
+        (r.kind, r.plan_request_id, r.segment, r.goal, r.start),
+        (
+            PlanKind::Reconnect as u32,
+            pick,
+            PickSegment::Approach as u32,
+            GRASP,
+            c.robot.position
+        )
+    );
+    c.reconnect(PlanStatus::Ok, &[GRASP]);
     let (h2, w2) = c.last_path();
     assert!(h2.path_id > h.path_id);
     assert_eq!(positions(&w2), [GRASP]);
@@ -703,6 +845,11 @@ fn a_path_not_taken_up_is_resent_and_a_refused_approach_rescans() {
     let mut c = Cell::new(config());
     c.robot.position = [0.5, -1.0, 1.0, 0.0, 1.0, 0.0];
     c.step(MS);
+    assert!(
+        c.paths.is_empty(),
+        "the line to the scan pose is checked first"
+    );
+    c.line_to_scan_checked();
     let (h, _) = c.last_path();
     // The generator is not ready yet.
     let refusal = PathRejection {
@@ -719,6 +866,7 @@ fn a_path_not_taken_up_is_resent_and_a_refused_approach_rescans() {
     );
     assert_eq!(c.paths.len(), 1, "resent only after resend_after");
     c.step(1_100 * MS);
+    c.line_to_scan_checked();
     assert_eq!(c.paths.len(), 2);
     c.run_motion(Motion::ToScan);
     c.step(400 * MS);
@@ -772,6 +920,7 @@ fn stage_timeouts_fail_the_attempt_and_a_motion_timeout_stops() {
     let mut c = Cell::new(config());
     c.robot.position = [0.5, -1.0, 1.0, 0.0, 1.0, 0.0];
     c.step(MS);
+    c.line_to_scan_checked();
     let (h, _) = c.last_path();
     c.setpoint = JointSetpoint {
         path_id: h.path_id,
@@ -964,6 +1113,7 @@ fn a_restarted_sequencer_waits_for_rest_and_never_moves_a_held_parcel() {
     c.robot.velocity[1] = 0.0;
     c.step(12 * MS);
     assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+    c.line_to_scan_checked();
     assert_eq!(c.paths.len(), 1);
 
     // The vacuum is on at start: a parcel may hang at the gripper.
