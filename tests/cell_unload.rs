@@ -99,6 +99,31 @@ fn assert_unloaded(
     tail: &str,
 ) {
     let cell = &r["cell"];
+    // Every port of the deploy command closed before its domain was removed (iceoryx2 warns
+    // of "a corrupted system" when a port outlives its files).
+    assert!(
+        !stdout.contains("already removed") && !tail.contains("already removed"),
+        "{stdout}\n{tail}"
+    );
+    // On a failure: what the sequencer and the planner warned of, what the simulated robot
+    // hit, and what the sequencer did about lost paths (the logs of this run).
+    let log_lines = |component: &str, needle: &str| {
+        std::fs::read_to_string(sb.run_dir(name).join(format!("logs/{component}.log")))
+            .unwrap_or_default()
+            .lines()
+            .filter(|l| l.contains(needle))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(
+        cell["final_state"],
+        "Done",
+        "{cell:#}\n{}\n{}\n{}",
+        log_lines("sequencer", "WARN"),
+        log_lines("sequencer", "path lost"),
+        log_lines("planner", "WARN")
+    );
+    assert_eq!(cell["parcels_unloaded"], picks, "{cell:#}");
     // The scene (ground truth) removed that many parcels at the drop-off.
     let scene_log =
         std::fs::read_to_string(sb.run_dir(name).join("logs/scene.log")).expect("the scene's log");
@@ -109,24 +134,6 @@ fn assert_unloaded(
         r["components"]["scene"]
     );
     assert_eq!(cell["job_done"], true, "{stdout}\n{tail}");
-    // Every port of the deploy command closed before its domain was removed (iceoryx2 warns
-    // of "a corrupted system" when a port outlives its files).
-    assert!(
-        !stdout.contains("already removed") && !tail.contains("already removed"),
-        "{stdout}\n{tail}"
-    );
-    assert_eq!(cell["final_state"], "Done", "{cell:#}");
-    assert_eq!(cell["parcels_unloaded"], picks, "{cell:#}");
-    // On a collision: what the simulated robot hit, and what the sequencer did about lost
-    // paths (the logs of this run).
-    let log_lines = |component: &str, needle: &str| {
-        std::fs::read_to_string(sb.run_dir(name).join(format!("logs/{component}.log")))
-            .unwrap_or_default()
-            .lines()
-            .filter(|l| l.contains(needle))
-            .collect::<Vec<_>>()
-            .join("\n")
-    };
     assert_eq!(
         cell["collisions"],
         0,

@@ -614,48 +614,63 @@ impl Shaper {
         (0..AXES).all(|i| q[i] >= self.limits.lower[i] && q[i] <= self.limits.upper[i])
     }
 
-    /// One step of the ramp, a jerk-limited stop per axis: the acceleration moves toward
-    /// `−deceleration` (up to 5 % more where that is needed to stop before the joint limit)
-    /// at the configured jerk, and back to zero in time for the velocity to reach zero with
-    /// it (the last cycle may end a residual acceleration of about `2·jerk·dt`, and a stream
-    /// lost while already decelerating hard at low speed ends with a step). The target moves
-    /// by the new velocity, so the finite differences the robot sees are exactly the ramp; it
-    /// never leaves the joint range.
+    /// One step of the ramp, a jerk-limited stop along the path: the axes keep the
+    /// proportions of their velocities (the robot stays on the line it was moving along, as
+    /// a path-maintaining stop of a robot controller does; axes braked each on its own would
+    /// curve away from the planned path, into what it was checked to avoid). On that line the
+    /// deceleration moves toward the most every axis allows, `min(deceleration_i / |d_i|)`
+    /// for the direction `d` (up to 5 % more where that is needed to stop before a joint
+    /// limit), at the jerk every axis allows, and back to zero in time for the speed to reach
+    /// zero with it (the last cycle may end a residual acceleration of about `2·jerk·dt`, and a
+    /// stream lost while already decelerating hard at low speed ends with a step). The part
+    /// of the acceleration across the line ends at once. The target moves by the new
+    /// velocity, so the finite differences the robot sees are exactly the ramp; it never
+    /// leaves the joint range.
     fn brake(&mut self, dt: f64) {
-        let mut moving = false;
-        for i in 0..AXES {
-            let v = self.velocity[i];
-            if v == 0.0 {
-                self.acceleration[i] = 0.0;
+        let speed = self.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if speed == 0.0 || !speed.is_finite() {
+            self.velocity = [0.0; AXES];
+            self.acceleration = [0.0; AXES];
+            self.mode = ShaperMode::Stopped;
+            return;
+        }
+        let d = self.velocity.map(|v| v / speed);
+        let along: f64 = (0..AXES).map(|i| self.acceleration[i] * d[i]).sum();
+        // The line's limits: the tightest axis.
+        let (mut configured, mut jerk, mut room) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+        for (i, &di) in d.iter().enumerate() {
+            let share = di.abs();
+            if share < 1e-12 {
                 continue;
             }
-            let sign = v.signum();
-            let (speed, along) = (v.abs(), self.acceleration[i] * sign);
-            let room = if v > 0.0 {
+            configured = configured.min(self.limits.deceleration[i] / share);
+            jerk = jerk.min(self.limits.jerk[i] / share);
+            let to_limit = if di > 0.0 {
                 self.limits.upper[i] - self.target[i]
             } else {
                 self.target[i] - self.limits.lower[i]
             };
-            let jerk = self.limits.jerk[i];
-            let configured = self.limits.deceleration[i];
-            // Harder than configured only as far as needed to stop inside the range, and by
-            // at most 5 % (the configured value is meant to be the robot's own limit).
-            let needed = speed * speed / (2.0 * room.max(1e-9));
-            let deceleration = needed.clamp(configured, 1.05 * configured);
-            // The strongest deceleration that can still be released to zero at the jerk
-            // limit by the time the speed is zero (a²/2j = speed), and not more than allowed;
-            // the acceleration moves toward it at most by the jerk limit per second.
-            let ideal = -(2.0 * jerk * speed).sqrt();
-            let wanted = ideal.max(-deceleration);
-            let next = wanted.clamp(along - jerk * dt, along + jerk * dt);
-            let slower = speed + next * dt;
-            if slower <= 0.5 * jerk * dt * dt {
+            room = room.min(to_limit.max(0.0) / share);
+        }
+        // Harder than configured only as far as needed to stop inside the range, and by at
+        // most 5 % (the configured values are meant to be the robot's own limits).
+        let needed = speed * speed / (2.0 * room.max(1e-9));
+        let deceleration = needed.clamp(configured, 1.05 * configured);
+        // The strongest deceleration that can still be released to zero at the jerk limit
+        // by the time the speed is zero (a²/2j = speed), and not more than allowed; the
+        // acceleration moves toward it at most by the jerk limit per second.
+        let ideal = -(2.0 * jerk * speed).sqrt();
+        let wanted = ideal.max(-deceleration);
+        let next = wanted.clamp(along - jerk * dt, along + jerk * dt);
+        let slower = speed + next * dt;
+        let moving = slower > 0.5 * jerk * dt * dt;
+        for (i, &di) in d.iter().enumerate() {
+            if moving {
+                self.velocity[i] = slower * di;
+                self.acceleration[i] = next * di;
+            } else {
                 self.velocity[i] = 0.0;
                 self.acceleration[i] = 0.0;
-            } else {
-                self.velocity[i] = slower * sign;
-                self.acceleration[i] = next * sign;
-                moving = true;
             }
             self.target[i] = (self.target[i] + self.velocity[i] * dt)
                 .clamp(self.limits.lower[i], self.limits.upper[i]);
@@ -777,6 +792,59 @@ mod tests {
                 .is_none()
         );
         assert!(r.position_at(base + 100_000_000, u64::MAX, 0).is_some());
+    }
+
+    #[test]
+    fn braking_keeps_the_robot_on_the_line_it_was_moving_along() {
+        // Three axes at different speeds, on a curve (accelerating across the line) when the
+        // stream stops.
+        let mut s = Shaper::new(limits());
+        s.begin([0.0; AXES]);
+        let mut q = [0.0; AXES];
+        s.step(Some(q), 1, None);
+        let mut v = [1.2, 0.5, -0.3, 0.0, 0.0, 0.0];
+        for _ in 0..40 {
+            v[1] += 0.4 * 0.012;
+            for i in 0..AXES {
+                q[i] += v[i] * 0.012;
+            }
+            s.step(Some(q), 1, None);
+        }
+        let at_loss = *s.target();
+        let v0 = *s.velocity();
+        let speed = v0.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let d = v0.map(|x| x / speed);
+        s.step(None, 1, None);
+        let mut cycles = 0;
+        let mut previous_v = v0;
+        while s.mode() == ShaperMode::Braking {
+            s.step(None, 1, None);
+            cycles += 1;
+            assert!(cycles < 200);
+            let vel = *s.velocity();
+            for i in 0..AXES {
+                let a = (vel[i] - previous_v[i]) / 0.012;
+                assert!(
+                    a.abs() <= limits().deceleration[i] + 1e-9,
+                    "axis {i}: a {a}"
+                );
+            }
+            previous_v = vel;
+        }
+        assert_eq!(s.mode(), ShaperMode::Stopped);
+        // Where it stopped lies on the line through the loss along the velocity then.
+        let held = *s.target();
+        let off: Joints = std::array::from_fn(|i| held[i] - at_loss[i]);
+        let along: f64 = (0..AXES).map(|i| off[i] * d[i]).sum();
+        let across = (0..AXES)
+            .map(|i| (off[i] - along * d[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(along > 0.2, "it braked forwards: {along}");
+        assert!(across < 1e-9, "{across} rad off the line");
+        // The axis with the least deceleration for its share of the speed sets the time:
+        // axis 0 at 1.2 rad/s of 2 rad/s² (its share of the line's limit) takes ≥ 0.6 s.
+        assert!(cycles as f64 * 0.012 >= 1.2 / 2.0, "{cycles}");
     }
 
     #[test]
