@@ -659,6 +659,9 @@ impl Shaper {
         // The strongest deceleration that can still be released to zero at the jerk limit
         // by the time the speed is zero (a²/2j = speed), and not more than allowed; the
         // acceleration moves toward it at most by the jerk limit per second.
+        // The projection of the acceleration on the line can exceed what a single axis
+        // allows (it sums every axis' share): the line's own bounds cap it.
+        let along = along.clamp(-deceleration, configured);
         let ideal = -(2.0 * jerk * speed).sqrt();
         let wanted = ideal.max(-deceleration);
         let next = wanted.clamp(along - jerk * dt, along + jerk * dt);
@@ -845,6 +848,37 @@ mod tests {
         // The axis with the least deceleration for its share of the speed sets the time:
         // axis 0 at 1.2 rad/s of 2 rad/s² (its share of the line's limit) takes ≥ 0.6 s.
         assert!(cycles as f64 * 0.012 >= 1.2 / 2.0, "{cycles}");
+
+        // Lost while two axes accelerate at their limit: the acceleration's projection on
+        // the line (2.5 rad/s² here) is more than either axis may take; no axis exceeds its
+        // limit on the ramp.
+        let mut s = Shaper::new(limits());
+        s.begin([0.0; AXES]);
+        let mut q = [0.0; AXES];
+        s.step(Some(q), 1, None);
+        let mut v = [0.15, 0.475, 0.0, 0.0, 0.0, 0.0];
+        for _ in 0..10 {
+            v[0] += 2.0 * 0.012;
+            v[1] += 2.0 * 0.012;
+            for i in 0..AXES {
+                q[i] += v[i] * 0.012;
+            }
+            s.step(Some(q), 1, None);
+        }
+        let mut previous_v = *s.velocity();
+        s.step(None, 1, None);
+        while s.mode() == ShaperMode::Braking {
+            let vel = *s.velocity();
+            for i in 0..AXES {
+                let a = (vel[i] - previous_v[i]) / 0.012;
+                assert!(
+                    a.abs() <= limits().deceleration[i] + 1e-9,
+                    "axis {i}: a {a}"
+                );
+            }
+            previous_v = vel;
+            s.step(None, 1, None);
+        }
     }
 
     #[test]
