@@ -65,8 +65,11 @@ pub struct PlannerConfig {
     pub rim_clearance: Option<f64>,
     /// First part of the lift back out along the cup's axis, then straight up (m).
     pub lift_out: f64,
-    /// A box higher than the grasped face this close to its flat top refuses the lift (m).
+    /// A box above the grasped face's plane this close to its flat top refuses the lift (m).
     pub lift_guard: f64,
+    /// Only boxes at least this high above the face's plane refuse the lift (m; `None`: any
+    /// above `surface_tolerance`): lower ones stand beside the parcel, none can lie on it.
+    pub resting_height: Option<f64>,
     /// Neighbours reaching this far over the held parcel's edge are pushed aside by the
     /// lift, not obstacles to it (m).
     pub push_margin: f64,
@@ -137,6 +140,7 @@ impl Default for PlannerConfig {
             rim_clearance: p.rim_clearance,
             lift_out: p.lift_out,
             lift_guard: p.lift_guard,
+            resting_height: p.resting_height,
             push_margin: p.push_margin,
             above_drop: p.above_drop,
             place_clearance: p.place_clearance,
@@ -182,6 +186,7 @@ impl PlannerConfig {
             rim_clearance: self.rim_clearance,
             lift_out: self.lift_out,
             lift_guard: self.lift_guard,
+            resting_height: self.resting_height,
             push_margin: self.push_margin,
             above_drop: self.above_drop,
             place_clearance: self.place_clearance,
@@ -247,6 +252,9 @@ impl PlannerConfig {
         }
         non_negative("lift_out", self.lift_out)?;
         non_negative("lift_guard", self.lift_guard)?;
+        if let Some(h) = self.resting_height {
+            positive("resting_height", h)?;
+        }
         non_negative("push_margin", self.push_margin)?;
         non_negative("above_drop", self.above_drop)?;
         non_negative("place_clearance", self.place_clearance)?;

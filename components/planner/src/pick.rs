@@ -82,9 +82,19 @@ pub struct PickParams {
     /// lower tops reaching into its footprint. What lies on or leans into the parcel's top
     /// part is checked.
     pub lift_depth: f64,
-    /// A snapshot box higher than the grasped face within this distance of its flat top
-    /// refuses the lift (m; 0 = no such check): it may rest on the parcel's hidden edge.
+    /// A snapshot box above the grasped face's plane (by more than `surface_tolerance`, and
+    /// by at least `resting_height` if set) within this distance of its flat top refuses the
+    /// lift (m; 0 = no such check): it may rest on the parcel's hidden edge.
     pub lift_guard: f64,
+    /// How high above the grasped face's plane a neighbour must reach (within `lift_guard` of
+    /// the face) to possibly rest on the parcel (m; `None`: any height above the tolerance).
+    /// A parcel lying on the hidden edge stands its own thickness above the face, and one
+    /// leaning on the edge reaches that height within its thickness of it (the wedge of its
+    /// tilted end is at most that wide); a lower neighbour within that reach stands beside
+    /// the parcel and is pushed aside by the lift. So with `lift_guard` about the thinnest
+    /// parcel's thickness and `resting_height` a little less than it, only a neighbour that
+    /// can lie on the parcel refuses the lift.
+    pub resting_height: Option<f64>,
     /// The flat top's footprint is shrunk by this much on every side for the lift's check
     /// (m): a loose neighbour reaching that far over the parcel's edge, where a top-down scan
     /// cannot tell it from the parcel's own side, is pushed aside as the parcel rises (the
@@ -121,6 +131,7 @@ impl Default for PickParams {
             rim_clearance: Some(0.05),
             lift_out: 0.0,
             lift_guard: 0.0,
+            resting_height: None,
             push_margin: 0.0,
             above_drop: 0.3,
             place_clearance: 0.03,
@@ -278,9 +289,10 @@ pub struct HeldEstimate {
     /// lower neighbours and the parcel's own sides. Lifted straight up, the parcel moves
     /// away from them, so the lift is checked without them too.
     pub below: Vec<usize>,
-    /// Indices of the snapshot boxes within `lift_guard` of a box of the flat top and higher
-    /// than it by more than `surface_tolerance`: with any, the lift is
-    /// refused (a taller neighbour may rest on the parcel's hidden edge; take it first).
+    /// Indices of the snapshot boxes within `lift_guard` of a box of the flat top and above
+    /// the grasped face's plane by more than `surface_tolerance` (and at least
+    /// `resting_height`): with any, the lift is refused (a taller neighbour may rest on the
+    /// parcel's hidden edge; take it first).
     pub above: Vec<usize>,
 }
 
@@ -767,25 +779,25 @@ impl PickPlanner {
                         below.push(j);
                     }
                 }
-                // Boxes higher than the flat top found, within `lift_guard` of it: a
-                // neighbour whose edge may rest on the part of the parcel the scan cannot
-                // see.
-                // Each is compared with the flat top's box it adjoins (a local step up).
+                // Boxes above the grasped face's plane (high enough to rest on the parcel),
+                // within `lift_guard` of the flat top found: a neighbour whose edge may rest
+                // on the part of the parcel the scan cannot see. Judged against the plane, a
+                // tilted face's own continuation beyond the footprint is not a neighbour.
                 let guard = p.lift_guard;
                 if guard > 0.0 {
+                    let least = p.resting_height.unwrap_or(0.0).max(tol);
                     for (j, b) in self.boxes.iter().enumerate() {
-                        if member[j] {
+                        if member[j] || top_off(b) <= least {
                             continue;
                         }
-                        let step_up = own.iter().any(|&k| {
+                        let near = own.iter().any(|&k| {
                             let a = &self.boxes[k];
                             b.max[0] > a.min[0] - guard
                                 && b.min[0] < a.max[0] + guard
                                 && b.max[1] > a.min[1] - guard
                                 && b.min[1] < a.max[1] + guard
-                                && b.max[2] > a.max[2] + tol
                         });
-                        if step_up {
+                        if near {
                             above.push(j);
                         }
                     }

@@ -582,3 +582,60 @@ fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
     };
     assert!(free_with(planner.world(), &padded, &path));
 }
+
+#[test]
+fn only_a_neighbour_that_can_lie_on_the_parcel_refuses_the_lift() {
+    use kiste_interfaces::picking::CollisionBox;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+    // A top tilted 27° along x (its boxes rise 2.5 cm per 5 cm), seen up to 12.5 cm beyond
+    // the largest footprint around the grasp (those boxes are not the parcel's as far as
+    // the estimate goes, but they lie on the face's plane); beside it a neighbour `step`
+    // above the top.
+    let slope = 0.5;
+    let face = |x0: f64| 0.6 + slope * (x0 + 0.05);
+    let boxes_with = |step: f64| {
+        let mut boxes: Vec<CollisionBox> = (0..10)
+            .map(|i| {
+                let x0 = -0.15 + 0.05 * i as f64;
+                CollisionBox {
+                    min: [x0, -0.1, 0.02],
+                    max: [x0 + 0.05, 0.1, face(x0) + 0.01],
+                }
+            })
+            .collect();
+        boxes.push(CollisionBox {
+            min: [-0.15, 0.1, 0.02],
+            max: [0.15, 0.15, face(0.1) + step],
+        });
+        boxes
+    };
+    let estimate = |params: PickParams, step: f64| {
+        let mut planner = cell_planner(params);
+        planner.set_snapshot_boxes(&boxes_with(step));
+        let container = *planner.world().container_pose();
+        let normal = Vector3::new(-slope, 0.0, 1.0).normalize();
+        let rot = UnitQuaternion::rotation_between(&Vector3::z(), &-normal).unwrap();
+        let grasp = container * Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.6), rot);
+        planner.estimate_parcel(&grasp)
+    };
+    let guarded = PickParams {
+        lift_guard: 0.01,
+        ..PickParams::default()
+    };
+    // Judged against the face's plane: the tilted top's own high side beyond the footprint
+    // is no neighbour, and a neighbour 1 cm above its box tops is within the tolerance.
+    let est = estimate(guarded.clone(), 0.01);
+    assert!(!est.own.contains(&9), "beyond the footprint");
+    assert!(est.above.is_empty(), "{:?}", est.above);
+    // 6 cm above, it may lean on the hidden edge.
+    assert_eq!(estimate(guarded.clone(), 0.06).above, vec![10]);
+    // With resting_height 9 cm (thinner than any parcel), a neighbour 6 cm higher stands
+    // beside the parcel; one 15 cm higher may lie on its edge.
+    let resting = PickParams {
+        lift_guard: 0.1,
+        resting_height: Some(0.09),
+        ..PickParams::default()
+    };
+    assert!(estimate(resting.clone(), 0.06).above.is_empty());
+    assert_eq!(estimate(resting, 0.15).above, vec![10]);
+}
