@@ -1154,11 +1154,27 @@ impl PickPlanner {
         let held = est.lift;
         if !est.above.is_empty() {
             if debug {
+                let g =
+                    self.world.container_pose().inverse() * Point3::from(grasp.translation.vector);
+                let highest = est
+                    .above
+                    .iter()
+                    .map(|&k| self.boxes[k])
+                    .max_by(|a, b| a.max[2].total_cmp(&b.max[2]))
+                    .unwrap_or_default();
                 tracing::debug!(
                     candidate = c.id,
-                    "no lift: {} higher boxes within lift_guard (first {})",
+                    "no lift: {} higher boxes within lift_guard of the face at \
+                     ({:.3}, {:.3}, {:.3}); the highest [{:.3} {:.3}]..[{:.3} {:.3} {:.3}]",
                     est.above.len(),
-                    est.above[0]
+                    g.x,
+                    g.y,
+                    g.z,
+                    highest.min[0],
+                    highest.min[1],
+                    highest.max[0],
+                    highest.max[1],
+                    highest.max[2]
                 );
             }
             return Err(CandidateFailure::NoLift);
