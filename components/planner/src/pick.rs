@@ -291,8 +291,9 @@ pub struct HeldEstimate {
     pub below: Vec<usize>,
     /// Indices of the snapshot boxes within `lift_guard` of a box of the flat top and above
     /// the grasped face's plane by more than `surface_tolerance` (and at least
-    /// `resting_height`): with any, the lift is refused (a taller neighbour may rest on the
-    /// parcel's hidden edge; take it first).
+    /// `resting_height`), or on the plane beyond the largest footprint around the grasp:
+    /// with any, the lift is refused (a taller neighbour may rest on the parcel's hidden
+    /// edge, take it first; or the parcel reaches further than its estimate).
     pub above: Vec<usize>,
 }
 
@@ -783,11 +784,21 @@ impl PickPlanner {
                 // within `lift_guard` of the flat top found: a neighbour whose edge may rest
                 // on the part of the parcel the scan cannot see. Judged against the plane, a
                 // tilted face's own continuation beyond the footprint is not a neighbour.
+                //
+                // A box on the face's plane beyond the largest footprint around the grasp
+                // counts too: the face goes on past what the estimate can hold (a large
+                // parcel gripped far from its centre), so the parcel reaches further than
+                // the lift and the transfer are checked with.
                 let guard = p.lift_guard;
                 if guard > 0.0 {
                     let least = p.resting_height.unwrap_or(0.0).max(tol);
                     for (j, b) in self.boxes.iter().enumerate() {
-                        if member[j] || top_off(b) <= least {
+                        let inside = b.max[0] > g.x - hx
+                            && b.min[0] < g.x + hx
+                            && b.max[1] > g.y - hy
+                            && b.min[1] < g.y + hy;
+                        let face_goes_on = !inside && top_off(b).abs() <= tol;
+                        if member[j] || !(top_off(b) > least || face_goes_on) {
                             continue;
                         }
                         let near = own.iter().any(|&k| {

@@ -622,13 +622,30 @@ fn only_a_neighbour_that_can_lie_on_the_parcel_refuses_the_lift() {
         lift_guard: 0.01,
         ..PickParams::default()
     };
-    // Judged against the face's plane: the tilted top's own high side beyond the footprint
-    // is no neighbour, and a neighbour 1 cm above its box tops is within the tolerance.
+    // Judged against the face's plane: a neighbour level with the face is no step up. But
+    // the tilted top goes on beyond the largest footprint around the
+    // grasp (boxes 8 and 9, on its plane): the parcel is larger than the estimate holds.
     let est = estimate(guarded.clone(), 0.01);
-    assert!(!est.own.contains(&9), "beyond the footprint");
-    assert!(est.above.is_empty(), "{:?}", est.above);
-    // 6 cm above, it may lean on the hidden edge.
-    assert_eq!(estimate(guarded.clone(), 0.06).above, vec![10]);
+    assert!(
+        !est.own.contains(&8) && !est.own.contains(&9),
+        "beyond the footprint"
+    );
+    assert_eq!(est.above, vec![8], "{:?}", est.above);
+    // Seen only within the footprint, that top is the whole parcel's (and the level
+    // neighbour part of it); 6 cm above it, a neighbour may lean on the hidden edge.
+    let within = |params: PickParams, step: f64| {
+        let mut planner = cell_planner(params);
+        let mut boxes = boxes_with(step);
+        boxes.drain(8..10);
+        planner.set_snapshot_boxes(&boxes);
+        let container = *planner.world().container_pose();
+        let normal = Vector3::new(-slope, 0.0, 1.0).normalize();
+        let rot = UnitQuaternion::rotation_between(&Vector3::z(), &-normal).unwrap();
+        let grasp = container * Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.6), rot);
+        planner.estimate_parcel(&grasp)
+    };
+    assert!(within(guarded.clone(), 0.01).above.is_empty());
+    assert_eq!(within(guarded.clone(), 0.06).above, vec![8]);
     // With resting_height 9 cm (thinner than any parcel), a neighbour 6 cm higher stands
     // beside the parcel; one 15 cm higher may lie on its edge.
     let resting = PickParams {
@@ -636,6 +653,6 @@ fn only_a_neighbour_that_can_lie_on_the_parcel_refuses_the_lift() {
         resting_height: Some(0.09),
         ..PickParams::default()
     };
-    assert!(estimate(resting.clone(), 0.06).above.is_empty());
-    assert_eq!(estimate(resting, 0.15).above, vec![10]);
+    assert!(within(resting.clone(), 0.06).above.is_empty());
+    assert_eq!(within(resting, 0.15).above, vec![8]);
 }
