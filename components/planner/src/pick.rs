@@ -801,12 +801,15 @@ impl PickPlanner {
                         if member[j] || !(top_off(b) > least || face_goes_on) {
                             continue;
                         }
+                        // The face goes on where such a box touches it (as the flood fill
+                        // counts touching); a neighbour counts within the guard.
+                        let reach = if face_goes_on { 2e-3 } else { guard };
                         let near = own.iter().any(|&k| {
                             let a = &self.boxes[k];
-                            b.max[0] > a.min[0] - guard
-                                && b.min[0] < a.max[0] + guard
-                                && b.max[1] > a.min[1] - guard
-                                && b.min[1] < a.max[1] + guard
+                            b.max[0] > a.min[0] - reach
+                                && b.min[0] < a.max[0] + reach
+                                && b.max[1] > a.min[1] - reach
+                                && b.min[1] < a.max[1] + reach
                         });
                         if near {
                             above.push(j);
