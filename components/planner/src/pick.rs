@@ -785,33 +785,36 @@ impl PickPlanner {
                 // on the part of the parcel the scan cannot see. Judged against the plane, a
                 // tilted face's own continuation beyond the footprint is not a neighbour.
                 //
-                // A box on the face's plane beyond the largest footprint around the grasp
-                // counts too: the face goes on past what the estimate can hold (a large
-                // parcel gripped far from its centre), so the parcel reaches further than
-                // the lift and the transfer are checked with.
+                // Beyond the largest footprint around the grasp, a box rising from the face's
+                // box it adjoins counts too: the tilted face goes on past what the estimate
+                // holds (a large parcel gripped far from its centre reaches further than the
+                // lift and the transfer are checked with). A level continuation there is
+                // rather a level neighbour the flood fill ran into.
                 let guard = p.lift_guard;
                 if guard > 0.0 {
                     let least = p.resting_height.unwrap_or(0.0).max(tol);
+                    let close = |a: &CollisionBox, b: &CollisionBox, d: f64| {
+                        b.max[0] > a.min[0] - d
+                            && b.min[0] < a.max[0] + d
+                            && b.max[1] > a.min[1] - d
+                            && b.min[1] < a.max[1] + d
+                    };
                     for (j, b) in self.boxes.iter().enumerate() {
+                        if member[j] {
+                            continue;
+                        }
                         let inside = b.max[0] > g.x - hx
                             && b.min[0] < g.x + hx
                             && b.max[1] > g.y - hy
                             && b.min[1] < g.y + hy;
-                        let face_goes_on = !inside && top_off(b).abs() <= tol;
-                        if member[j] || !(top_off(b) > least || face_goes_on) {
-                            continue;
-                        }
-                        // The face goes on where such a box touches it (as the flood fill
-                        // counts touching); a neighbour counts within the guard.
-                        let reach = if face_goes_on { 2e-3 } else { guard };
-                        let near = own.iter().any(|&k| {
-                            let a = &self.boxes[k];
-                            b.max[0] > a.min[0] - reach
-                                && b.min[0] < a.max[0] + reach
-                                && b.max[1] > a.min[1] - reach
-                                && b.min[1] < a.max[1] + reach
-                        });
-                        if near {
+                        let neighbour = top_off(b) > least
+                            && own.iter().any(|&k| close(&self.boxes[k], b, guard));
+                        let face_goes_on = !inside
+                            && own.iter().any(|&k| {
+                                let a = &self.boxes[k];
+                                close(a, b, 2e-3) && b.max[2] > a.max[2] + tol
+                            });
+                        if neighbour || face_goes_on {
                             above.push(j);
                         }
                     }

@@ -587,11 +587,11 @@ fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
 fn only_a_neighbour_that_can_lie_on_the_parcel_refuses_the_lift() {
     use kiste_interfaces::picking::CollisionBox;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-    // A top tilted 27° along x (its boxes rise 2.5 cm per 5 cm), seen up to 12.5 cm beyond
+    // A top tilted 35° along x (its boxes rise 3.5 cm per 5 cm), seen up to 12.5 cm beyond
     // the largest footprint around the grasp (those boxes are not the parcel's as far as
-    // the estimate goes, but they lie on the face's plane); beside it a neighbour `step`
-    // above the top.
-    let slope = 0.5;
+    // the estimate goes, but they lie on the face's plane, each rising from the one before
+    // by more than the tolerance); beside it a neighbour `step` above the top.
+    let slope = 0.7;
     let face = |x0: f64| 0.6 + slope * (x0 + 0.05);
     let boxes_with = |step: f64| {
         let mut boxes: Vec<CollisionBox> = (0..10)
@@ -655,4 +655,27 @@ fn only_a_neighbour_that_can_lie_on_the_parcel_refuses_the_lift() {
     };
     assert!(within(resting.clone(), 0.06).above.is_empty());
     assert_eq!(within(resting, 0.15).above, vec![8]);
+
+    // A level top going on beyond the footprint is rather a level neighbour the estimate ran
+    // into: no refusal.
+    let mut planner = cell_planner(guarded);
+    let level: Vec<CollisionBox> = (0..10)
+        .map(|i| {
+            let x0 = -0.15 + 0.05 * i as f64;
+            CollisionBox {
+                min: [x0, -0.1, 0.02],
+                max: [x0 + 0.05, 0.1, 0.6],
+            }
+        })
+        .collect();
+    planner.set_snapshot_boxes(&level);
+    let container = *planner.world().container_pose();
+    let down = container
+        * Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.6),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+    let est = planner.estimate_parcel(&down);
+    assert!(!est.own.contains(&9));
+    assert!(est.above.is_empty(), "{:?}", est.above);
 }
