@@ -30,6 +30,19 @@ fn cell_planner(params: PickParams) -> kiste_planner::PickPlanner {
     kiste_planner::PickPlanner::for_cell(&desc, ToolGeometry::suction_cup_60(), params).unwrap()
 }
 
+/// A candidate on every visible face of the bench scene, so a planner has to find the
+/// feasible ones.
+fn face_candidates(
+    world: &kiste_planner::bench::BenchWorld,
+    rng: &mut ChaCha8Rng,
+) -> Vec<GraspCandidate> {
+    world
+        .faces
+        .iter()
+        .flat_map(|(_, f, h)| random_candidates(f, *h, 1, rng))
+        .collect()
+}
+
 #[test]
 fn small_benchmark_solves_every_query_and_reports_its_fields() {
     let (report, plans) = run_bench(&scene_file(), 5, 1, 5.0).unwrap();
@@ -76,11 +89,7 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let mut planned = 0;
     // A list over all visible faces, so the planner has to find the feasible ones.
-    let candidates: Vec<GraspCandidate> = world
-        .faces
-        .iter()
-        .flat_map(|(_, f, h)| random_candidates(f, *h, 1, &mut rng))
-        .collect();
+    let candidates = face_candidates(&world, &mut rng);
     for skip in 0..3 {
         let deadline = Instant::now() + Duration::from_secs(10);
         let plan = planner
@@ -317,11 +326,7 @@ fn picks_are_deterministic_with_a_seed_and_the_budget_is_kept() {
     let planner = &world.planner;
     let scan = planner.params().scan_pose;
     let mut rng = ChaCha8Rng::seed_from_u64(9);
-    let candidates: Vec<GraspCandidate> = world
-        .faces
-        .iter()
-        .flat_map(|(_, f, h)| random_candidates(f, *h, 1, &mut rng))
-        .collect();
+    let candidates = face_candidates(&world, &mut rng);
     let run = |seed| {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let deadline = Instant::now() + Duration::from_secs(30);
@@ -453,11 +458,7 @@ fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
     let scan = planner.params().scan_pose;
     let step = planner.params().rrt.check_step;
     let mut rng = ChaCha8Rng::seed_from_u64(9);
-    let candidates: Vec<GraspCandidate> = world
-        .faces
-        .iter()
-        .flat_map(|(_, f, h)| random_candidates(f, *h, 1, &mut rng))
-        .collect();
+    let candidates = face_candidates(&world, &mut rng);
     let deadline = || Instant::now() + Duration::from_secs(5);
     let plan = planner
         .plan(&scan, &candidates, deadline(), &mut rng)
@@ -609,15 +610,16 @@ fn only_a_neighbour_that_can_lie_on_the_parcel_refuses_the_lift() {
         });
         boxes
     };
-    let estimate = |params: PickParams, step: f64| {
+    let estimate_on = |params: PickParams, boxes: &[CollisionBox]| {
         let mut planner = cell_planner(params);
-        planner.set_snapshot_boxes(&boxes_with(step));
+        planner.set_snapshot_boxes(boxes);
         let container = *planner.world().container_pose();
         let normal = Vector3::new(-slope, 0.0, 1.0).normalize();
         let rot = UnitQuaternion::rotation_between(&Vector3::z(), &-normal).unwrap();
         let grasp = container * Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.6), rot);
         planner.estimate_parcel(&grasp)
     };
+    let estimate = |params: PickParams, step: f64| estimate_on(params, &boxes_with(step));
     let guarded = PickParams {
         lift_guard: 0.01,
         ..PickParams::default()
@@ -634,15 +636,9 @@ fn only_a_neighbour_that_can_lie_on_the_parcel_refuses_the_lift() {
     // Seen only within the footprint, that top is the whole parcel's (and the level
     // neighbour part of it); 6 cm above it, a neighbour may lean on the hidden edge.
     let within = |params: PickParams, step: f64| {
-        let mut planner = cell_planner(params);
         let mut boxes = boxes_with(step);
         boxes.drain(8..10);
-        planner.set_snapshot_boxes(&boxes);
-        let container = *planner.world().container_pose();
-        let normal = Vector3::new(-slope, 0.0, 1.0).normalize();
-        let rot = UnitQuaternion::rotation_between(&Vector3::z(), &-normal).unwrap();
-        let grasp = container * Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.6), rot);
-        planner.estimate_parcel(&grasp)
+        estimate_on(params, &boxes)
     };
     assert!(within(guarded.clone(), 0.01).above.is_empty());
     assert_eq!(within(guarded.clone(), 0.06).above, vec![8]);

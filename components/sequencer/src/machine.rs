@@ -1220,13 +1220,7 @@ impl Sequencer {
             );
         }
         run.sent = sent;
-        run.mode = if n == 1 && from == 0 && run.resends == 0 {
-            // Nothing was lost: the straight line to the path's start was free, and the
-            // path runs as planned.
-            run.mode
-        } else {
-            PathMode::StopAtEach
-        };
+        run.mode = PathMode::StopAtEach;
         self.send_path(&mut run, now);
         self.phase = Phase::Moving(run);
     }

@@ -134,6 +134,20 @@ impl Cell {
         self.step(500 * MS);
     }
 
+    /// The motion generator reports the last path moving, heading for `waypoint`, for one
+    /// 12 ms step; returns that path's header.
+    fn moving_on_last_path(&mut self, waypoint: u32) -> PathHeader {
+        let (h, _) = self.last_path();
+        self.setpoint = JointSetpoint {
+            path_id: h.path_id,
+            state: MotionState::Moving as u32,
+            waypoint,
+            ..JointSetpoint::default()
+        };
+        self.step(12 * MS);
+        h
+    }
+
     /// Runs paths until the sequencer leaves `motion`.
     fn run_motion(&mut self, motion: Motion) -> usize {
         let mut n = 0;
@@ -659,15 +673,8 @@ fn a_path_lost_while_carrying_is_resumed_over_the_planners_way_back() {
     c.run_path();
     // On the way to the drop-off the motion generator stalls: it aborts the path, the robot
     // brakes off the planned line and is still moving.
-    let (h, _) = c.last_path();
     assert_eq!(positions(&c.last_path().1), [DROP, PLACE]);
-    c.setpoint = JointSetpoint {
-        path_id: h.path_id,
-        state: MotionState::Moving as u32,
-        waypoint: 0,
-        ..JointSetpoint::default()
-    };
-    c.step(12 * MS);
+    let h = c.moving_on_last_path(0);
     let braked: Joints = [-0.5, -1.3, 1.45, 0.05, 1.25, 0.05];
     c.robot.position = braked;
     c.robot.velocity[0] = -0.3;
@@ -712,14 +719,7 @@ fn a_path_lost_while_carrying_is_resumed_over_the_planners_way_back() {
     let mut c = Cell::new(config());
     c.reach_scan();
     c.reach_approach();
-    let (h, _) = c.last_path();
-    c.setpoint = JointSetpoint {
-        path_id: h.path_id,
-        state: MotionState::Moving as u32,
-        waypoint: 1,
-        ..JointSetpoint::default()
-    };
-    c.step(12 * MS);
+    c.moving_on_last_path(1);
     c.setpoint = JointSetpoint::default();
     c.robot.position = [0.2, -1.1, 1.5, 0.0, 1.2, 0.1];
     c.step(12 * MS);
@@ -792,15 +792,8 @@ fn stale_answers_of_restarted_peers_are_ignored() {
     // The motion generator restarts mid-path: its set-points show no path. The rest of the
     // path (from the waypoint it was heading for) is sent again under a new id.
     c.run_path(); // scan → pre-grasp done
-    let (h, _) = c.last_path();
     assert_eq!(positions(&c.last_path().1), [GRASP]);
-    c.setpoint = JointSetpoint {
-        path_id: h.path_id,
-        state: MotionState::Moving as u32,
-        waypoint: 0,
-        ..JointSetpoint::default()
-    };
-    c.step(12 * MS);
+    let h = c.moving_on_last_path(0);
     c.setpoint = JointSetpoint::default(); // restarted: path 0, Idle
     c.step(12 * MS);
     // The way back to the waypoint it was heading for is the planner's, checked as the

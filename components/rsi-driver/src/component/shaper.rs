@@ -797,33 +797,30 @@ mod tests {
         assert!(r.position_at(base + 100_000_000, u64::MAX, 0).is_some());
     }
 
-    #[test]
-    fn braking_keeps_the_robot_on_the_line_it_was_moving_along() {
-        // Three axes at different speeds, on a curve (accelerating across the line) when the
-        // stream stops.
+    /// A shaper that tracked a stream starting at rest at 0 with velocity `v` changing by
+    /// `a` per second, for `cycles` cycles.
+    fn tracking(mut v: Joints, a: Joints, cycles: usize) -> Shaper {
         let mut s = Shaper::new(limits());
         s.begin([0.0; AXES]);
         let mut q = [0.0; AXES];
         s.step(Some(q), 1, None);
-        let mut v = [1.2, 0.5, -0.3, 0.0, 0.0, 0.0];
-        for _ in 0..40 {
-            v[1] += 0.4 * 0.012;
+        for _ in 0..cycles {
             for i in 0..AXES {
+                v[i] += a[i] * 0.012;
                 q[i] += v[i] * 0.012;
             }
             s.step(Some(q), 1, None);
         }
-        let at_loss = *s.target();
-        let v0 = *s.velocity();
-        let speed = v0.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let d = v0.map(|x| x / speed);
+        s
+    }
+
+    /// Loses the stream and brakes to rest; every cycle of the ramp keeps every axis within
+    /// its deceleration. Returns the braking cycles.
+    fn brake_to_rest(s: &mut Shaper) -> usize {
+        let mut previous_v = *s.velocity();
         s.step(None, 1, None);
-        let mut cycles = 0;
-        let mut previous_v = v0;
-        while s.mode() == ShaperMode::Braking {
-            s.step(None, 1, None);
-            cycles += 1;
-            assert!(cycles < 200);
+        let mut cycles = 1;
+        loop {
             let vel = *s.velocity();
             for i in 0..AXES {
                 let a = (vel[i] - previous_v[i]) / 0.012;
@@ -833,8 +830,31 @@ mod tests {
                 );
             }
             previous_v = vel;
+            if s.mode() != ShaperMode::Braking {
+                break;
+            }
+            s.step(None, 1, None);
+            cycles += 1;
+            assert!(cycles < 200);
         }
         assert_eq!(s.mode(), ShaperMode::Stopped);
+        cycles
+    }
+
+    #[test]
+    fn braking_keeps_the_robot_on_the_line_it_was_moving_along() {
+        // Three axes at different speeds, on a curve (accelerating across the line) when the
+        // stream stops.
+        let mut s = tracking(
+            [1.2, 0.5, -0.3, 0.0, 0.0, 0.0],
+            [0.0, 0.4, 0.0, 0.0, 0.0, 0.0],
+            40,
+        );
+        let at_loss = *s.target();
+        let v0 = *s.velocity();
+        let speed = v0.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let d = v0.map(|x| x / speed);
+        let cycles = brake_to_rest(&mut s);
         // Where it stopped lies on the line through the loss along the velocity then.
         let held = *s.target();
         let off: Joints = std::array::from_fn(|i| held[i] - at_loss[i]);
@@ -852,33 +872,12 @@ mod tests {
         // Lost while two axes accelerate at their limit: the acceleration's projection on
         // the line (2.5 rad/s² here) is more than either axis may take; no axis exceeds its
         // limit on the ramp.
-        let mut s = Shaper::new(limits());
-        s.begin([0.0; AXES]);
-        let mut q = [0.0; AXES];
-        s.step(Some(q), 1, None);
-        let mut v = [0.15, 0.475, 0.0, 0.0, 0.0, 0.0];
-        for _ in 0..10 {
-            v[0] += 2.0 * 0.012;
-            v[1] += 2.0 * 0.012;
-            for i in 0..AXES {
-                q[i] += v[i] * 0.012;
-            }
-            s.step(Some(q), 1, None);
-        }
-        let mut previous_v = *s.velocity();
-        s.step(None, 1, None);
-        while s.mode() == ShaperMode::Braking {
-            let vel = *s.velocity();
-            for i in 0..AXES {
-                let a = (vel[i] - previous_v[i]) / 0.012;
-                assert!(
-                    a.abs() <= limits().deceleration[i] + 1e-9,
-                    "axis {i}: a {a}"
-                );
-            }
-            previous_v = vel;
-            s.step(None, 1, None);
-        }
+        let mut s = tracking(
+            [0.15, 0.475, 0.0, 0.0, 0.0, 0.0],
+            [2.0, 2.0, 0.0, 0.0, 0.0, 0.0],
+            10,
+        );
+        brake_to_rest(&mut s);
     }
 
     #[test]
