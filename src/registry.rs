@@ -28,6 +28,7 @@ pub fn builtin_types() -> Vec<ComponentType> {
         ComponentType::of::<kiste_strategy::StrategyComponent>(),
         ComponentType::of::<kiste_sequencer::SequencerComponent>(),
         ComponentType::of::<kiste_collision_model::component::CollisionModelComponent>(),
+        ComponentType::of::<kiste_operator_sim::OperatorSimComponent>(),
     ]
 }
 

@@ -40,6 +40,8 @@ pub struct CellObserver {
     picks: Option<Sub<PickReport>>,
     state: SequencerState,
     succeeded: u64,
+    /// Of `succeeded`, the picks of an operator's grasp.
+    by_operator: u64,
     failures: BTreeMap<&'static str, u64>,
     reports: Vec<PickReport>,
     job_done: Option<Instant>,
@@ -83,6 +85,7 @@ impl CellObserver {
             picks: None,
             state: SequencerState::Idle,
             succeeded: 0,
+            by_operator: 0,
             failures: BTreeMap::new(),
             reports: Vec::new(),
             job_done: None,
@@ -137,6 +140,7 @@ impl CellObserver {
                 let p = *s.payload();
                 if p.succeeded == 1 {
                     self.succeeded += 1;
+                    self.by_operator += u64::from(p.operator == 1);
                 } else {
                     let why = PickFailure::from_u32(p.failure).map_or("unknown", |f| f.as_str());
                     *self.failures.entry(why).or_default() += 1;
@@ -214,6 +218,7 @@ impl CellObserver {
                 json!({
                     "attempt": p.attempt,
                     "succeeded": p.succeeded == 1,
+                    "operator": p.operator == 1,
                     "failure": PickFailure::from_u32(p.failure).map_or("unknown", |f| f.as_str()),
                     "scan_to_first_setpoint_s": p.scan_to_motion_s,
                     "planning_s": p.planning_s,
@@ -252,6 +257,7 @@ impl CellObserver {
             "final_state": self.state.as_str(),
             "job_done": self.job_done.is_some(),
             "parcels_unloaded": self.succeeded,
+            "parcels_unloaded_with_operator": self.by_operator,
             "failed_attempts": self.failures.values().sum::<u64>(),
             "failures": self.failures,
             "help_requests": self.help_requests,
@@ -278,9 +284,14 @@ impl CellObserver {
                 .map_or("-".into(), |v| format!("{v:.2} s"))
         };
         println!(
-            "cell: {} parcels unloaded{}, {} failed attempts {}, time per pick {}, scan to first \
+            "cell: {} parcels unloaded{}{}, {} failed attempts {}, time per pick {}, scan to first \
              set-point {}, planning {}",
             self.succeeded,
+            if self.by_operator > 0 {
+                format!(" ({} pointed at by the operator)", self.by_operator)
+            } else {
+                String::new()
+            },
             if self.job_done.is_some() {
                 " (container empty)"
             } else {

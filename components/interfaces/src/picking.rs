@@ -500,6 +500,10 @@ pub struct PickReport {
     pub succeeded: u32,
     /// A [`PickFailure`] as `u32`.
     pub failure: u32,
+    /// 1 if the grasp was an operator's (the semi-automatic mode), 0 if the strategy's.
+    pub operator: u32,
+    /// Reserved, 0.
+    pub reserved: u32,
     /// The grasp used.
     pub grasp: GraspCandidate,
     /// From the scan request to the first set-point of the approach, s.

@@ -85,6 +85,9 @@ pub struct PlannerConfig {
     pub max_joint_jump: f64,
     /// How far the cup may press into the grasped surface (m).
     pub tip_clearance: f64,
+    /// An operator's grasp is also tried with the cup's axis tilted this much where the
+    /// approach along the face normal is blocked (rad; 0: not).
+    pub operator_tilt: f64,
     /// Safety distance on free-space motions (m).
     pub padding: f64,
     /// Held parcel size when the snapshot shows nothing under the cup (m).
@@ -148,6 +151,7 @@ impl Default for PlannerConfig {
             blend_spacing: p.blend_spacing,
             max_joint_jump: p.max_joint_jump,
             tip_clearance: p.tip_clearance,
+            operator_tilt: p.operator_tilt,
             padding: p.padding,
             default_parcel_size: p.default_parcel_size,
             max_parcel_footprint: p.max_parcel_footprint,
@@ -194,6 +198,7 @@ impl PlannerConfig {
             blend_spacing: self.blend_spacing,
             max_joint_jump: self.max_joint_jump,
             tip_clearance: self.tip_clearance,
+            operator_tilt: self.operator_tilt,
             padding: self.padding,
             default_parcel_size: self.default_parcel_size,
             max_parcel_footprint: self.max_parcel_footprint,
@@ -262,6 +267,9 @@ impl PlannerConfig {
         positive("blend_spacing", self.blend_spacing)?;
         positive("max_joint_jump", self.max_joint_jump)?;
         non_negative("tip_clearance", self.tip_clearance)?;
+        if !(0.0..=0.5).contains(&self.operator_tilt) {
+            return Err(ConfigError::new("operator_tilt", "must be in 0..=0.5 rad"));
+        }
         non_negative("padding", self.padding)?;
         for (i, v) in self.default_parcel_size.iter().enumerate() {
             positive(&format!("default_parcel_size[{i}]"), *v)?;
@@ -574,10 +582,14 @@ impl RequestHandler {
         }
         let deadline = Instant::now() + Duration::from_secs_f64(budget);
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ req.request_id);
-        match self
-            .planner
-            .plan(&req.start, &candidates, deadline, &mut rng)
-        {
+        let planned = if req.grasp_given == 1 {
+            self.planner
+                .plan_given(&req.start, &req.grasp, deadline, &mut rng)
+        } else {
+            self.planner
+                .plan(&req.start, &candidates, deadline, &mut rng)
+        };
+        match planned {
             Ok(plan) => {
                 tracing::info!(
                     request = req.request_id,

@@ -65,6 +65,11 @@ pub struct PickParams {
     /// The cup may be pressed this far into the grasped surface during the final approach
     /// (the tool is shortened by it there), m.
     pub tip_clearance: f64,
+    /// An operator's grasp (no strategy fitted it to the robot) is also tried with the cup's
+    /// axis tilted by this much towards each turn's x axis when the approach along the face
+    /// normal is blocked (rad; 0: not). A suction cup seals some degrees off the normal, and
+    /// the tilt moves the wrist away from a wall.
+    pub operator_tilt: f64,
     /// Safety distance of every link and the gripper on the free-space (RRT) motions, m.
     pub padding: f64,
     /// Held parcel size when the snapshot shows nothing under the grasp (m).
@@ -139,6 +144,7 @@ impl Default for PickParams {
             blend_spacing: 0.15,
             max_joint_jump: 0.2,
             tip_clearance: 0.01,
+            operator_tilt: 0.0,
             padding: 0.01,
             default_parcel_size: [0.3, 0.25, 0.2],
             max_parcel_footprint: [0.45, 0.45],
@@ -295,6 +301,17 @@ pub struct HeldEstimate {
     /// with any, the lift is refused (a taller neighbour may rest on the parcel's hidden
     /// edge, take it first; or the parcel reaches further than its estimate).
     pub above: Vec<usize>,
+}
+
+/// Who chose a grasp, and so what the planner may assume about it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GraspSource {
+    /// The strategy, from the scan: the lift guard applies, and the strategy already tried
+    /// the pose tilted (its `approach_tilt`).
+    Ranked,
+    /// An operator, who has seen that nothing rests on the parcel: no lift guard; the cup's
+    /// axis is also tried tilted by `operator_tilt` (nobody fitted the pose to the robot).
+    Operator,
 }
 
 /// A configuration check against one world with one query: the bridge between the collision
@@ -926,13 +943,46 @@ impl PickPlanner {
         deadline: Instant,
         rng: &mut ChaCha8Rng,
     ) -> Result<PickPlan, PickFailure> {
+        self.plan_candidates(start, candidates, GraspSource::Ranked, deadline, rng)
+    }
+
+    /// Plans a pick for an operator's grasp (the semi-automatic mode): as [`Self::plan`],
+    /// but without the lift guard, and with the cup's axis also tilted by `operator_tilt`
+    /// where the approach along the face normal is blocked. The guard refuses a lift when the
+    /// scan cannot show whether a taller neighbour rests on the parcel's hidden edge; the
+    /// operator has looked, and pointed at a parcel nothing rests on. Every collision check
+    /// stays.
+    pub fn plan_given(
+        &self,
+        start: &Joints,
+        grasp: &GraspCandidate,
+        deadline: Instant,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<PickPlan, PickFailure> {
+        self.plan_candidates(
+            start,
+            std::slice::from_ref(grasp),
+            GraspSource::Operator,
+            deadline,
+            rng,
+        )
+    }
+
+    fn plan_candidates(
+        &self,
+        start: &Joints,
+        candidates: &[GraspCandidate],
+        source: GraspSource,
+        deadline: Instant,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<PickPlan, PickFailure> {
         let t0 = Instant::now();
         let mut reasons = Vec::new();
         for (rank, c) in candidates.iter().enumerate() {
             if Instant::now() >= deadline {
                 break;
             }
-            match self.plan_candidate(start, c, deadline, rng, t0) {
+            match self.plan_candidate(start, c, source, deadline, rng, t0) {
                 Ok(mut plan) => {
                     plan.rank = rank;
                     plan.tried = rank + 1;
@@ -1080,6 +1130,7 @@ impl PickPlanner {
         &self,
         start: &Joints,
         c: &GraspCandidate,
+        source: GraspSource,
         deadline: Instant,
         rng: &mut ChaCha8Rng,
         t0: Instant,
@@ -1128,34 +1179,43 @@ impl PickPlanner {
                 std::f64::consts::PI,
             ]
         };
+        let tilts: &[f64] = if source == GraspSource::Operator && p.operator_tilt > 0.0 {
+            &[0.0, p.operator_tilt]
+        } else {
+            &[0.0]
+        };
         let mut approach = None;
         let debug = tracing::enabled!(tracing::Level::DEBUG);
         let mut why: Vec<String> = Vec::new();
         // Shortest pre-grasp first; a longer one lies above a pit's taller neighbours.
-        'distances: for d in approach_distances(p.approach_distance, p.max_approach_distance) {
-            for &turn in turns {
-                let g = grasp * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn);
-                let pre = g * Translation3::new(0.0, 0.0, -d);
-                for q_pre in self.ik_sorted(&pre, &seed).into_iter().take(p.ik_attempts) {
-                    if !free.is_free(&q_pre) {
+        'tilts: for &tilt in tilts {
+            for d in approach_distances(p.approach_distance, p.max_approach_distance) {
+                for &turn in turns {
+                    let g = grasp
+                        * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn)
+                        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), tilt);
+                    let pre = g * Translation3::new(0.0, 0.0, -d);
+                    for q_pre in self.ik_sorted(&pre, &seed).into_iter().take(p.ik_attempts) {
+                        if !free.is_free(&q_pre) {
+                            if debug {
+                                why.push(format!(
+                                    "{d:.2} m turn {turn:.2} tilt {tilt:.2} pre-grasp: {}",
+                                    self.explain_at(&q_pre, &free, &[])
+                                ));
+                            }
+                            continue;
+                        }
+                        if let Some(line) = self.straight(&q_pre, &pre, &g, &touching) {
+                            approach = Some((g, q_pre, line));
+                            break 'tilts;
+                        }
                         if debug {
                             why.push(format!(
-                                "{d:.2} m turn {turn:.2} pre-grasp: {}",
-                                self.explain_at(&q_pre, &free, &[])
+                                "{d:.2} m turn {turn:.2} tilt {tilt:.2} approach: {}",
+                                self.explain_straight(&q_pre, &pre, &g, &touching, &own)
+                                    .unwrap_or_default()
                             ));
                         }
-                        continue;
-                    }
-                    if let Some(line) = self.straight(&q_pre, &pre, &g, &touching) {
-                        approach = Some((g, q_pre, line));
-                        break 'distances;
-                    }
-                    if debug {
-                        why.push(format!(
-                            "{d:.2} m turn {turn:.2} approach: {}",
-                            self.explain_straight(&q_pre, &pre, &g, &touching, &own)
-                                .unwrap_or_default()
-                        ));
                     }
                 }
             }
@@ -1169,7 +1229,7 @@ impl PickPlanner {
         // The held parcel hangs under the cup as the chosen grasp holds it.
         let est = self.estimate_parcel(&grasp);
         let held = est.lift;
-        if !est.above.is_empty() {
+        if source == GraspSource::Ranked && !est.above.is_empty() {
             if debug {
                 let g =
                     self.world.container_pose().inverse() * Point3::from(grasp.translation.vector);

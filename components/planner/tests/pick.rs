@@ -450,6 +450,66 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
 }
 
 #[test]
+fn an_operators_grasp_is_planned_without_the_lift_guard_but_with_every_collision_check() {
+    use kiste_interfaces::picking::CollisionBox;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+    // A 30 x 20 cm flat top at 0.6 m; 5 mm beside it a neighbour 15 cm taller, which may
+    // rest on the parcel's hidden edge as far as the scan can tell.
+    let top = CollisionBox {
+        min: [-0.15, -0.1, 0.02],
+        max: [0.15, 0.1, 0.6],
+    };
+    let neighbour = CollisionBox {
+        min: [-0.15, 0.105, 0.02],
+        max: [0.15, 0.3, 0.75],
+    };
+    let mut planner = cell_planner(PickParams {
+        lift_guard: 0.01,
+        ..PickParams::default()
+    });
+    planner.set_snapshot_boxes(&[top, neighbour]);
+    let container = *planner.world().container_pose();
+    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let grasp_at = |z: f64| GraspCandidate {
+        pose: kiste_scene::component::pose_to_msg(
+            &(container * Isometry3::from_parts(Translation3::new(0.0, 0.0, z), down)),
+        ),
+        ..GraspCandidate::default()
+    };
+    let scan = planner.params().scan_pose;
+    let deadline = || Instant::now() + Duration::from_secs(20);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let ranked = planner
+        .plan(&scan, &[grasp_at(0.6)], deadline(), &mut rng)
+        .expect_err("the guard refuses the ranked grasp");
+    assert!(
+        matches!(
+            ranked.reasons[..],
+            [(0, kiste_planner::CandidateFailure::NoLift)]
+        ),
+        "{:?}",
+        ranked.reasons
+    );
+    // The operator has seen that nothing rests on the parcel: the same grasp is planned.
+    let plan = planner
+        .plan_given(&scan, &grasp_at(0.6), deadline(), &mut rng)
+        .unwrap_or_else(|f| panic!("the operator's grasp plans: {:?}", f.reasons));
+    assert!(plan.waypoints.len() > 2);
+    // Still checked: a grasp 10 cm inside the top is a cup driven into the parcel.
+    let into = planner
+        .plan_given(&scan, &grasp_at(0.5), deadline(), &mut rng)
+        .expect_err("the cup cannot go into the parcel");
+    assert!(
+        matches!(
+            into.reasons[..],
+            [(0, kiste_planner::CandidateFailure::NoApproach)]
+        ),
+        "{:?}",
+        into.reasons
+    );
+}
+
+#[test]
 fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
     use kiste_planner::pick::ReconnectFailure;
     let world = bench_world(&scene_file(), PickParams::default()).unwrap();

@@ -472,6 +472,8 @@ impl Sequencer {
             attempt: a.number,
             succeeded: u32::from(succeeded),
             failure: failure as u32,
+            operator: u32::from(a.operator),
+            reserved: 0,
             grasp: a.grasp,
             scan_to_motion_s: a.motion_ns.map_or(0.0, |m| secs(a.scan_ns, m)),
             planning_s: a.planning_s,
