@@ -280,8 +280,10 @@ pub struct HeldEstimate {
     /// For the straight lift out of the pile: the flat top found under the cup, 5 mm
     /// tolerance for the contacts of a settled pile.
     pub lift: HeldParcel,
-    /// For the straight lift against the static cell: the parcel at its carried size (a
-    /// wall is not pushed aside, and a tilted parcel reaches beyond its flat top).
+    /// For the straight lift against the static cell (a wall is not pushed aside), and for
+    /// the transfer where the carried size is not clear of the walls once lifted: the flat
+    /// top grown by how far a box under a face of that tilt can reach beyond it, at most the
+    /// carried size.
     pub lift_static: HeldParcel,
     /// For the transfer and the place: at least `min_parcel_footprint` around the grasp
     /// point.
@@ -917,13 +919,36 @@ impl PickPlanner {
                 Vector3::new(hi[0] - lo[0], hi[1] - lo[1], height),
             )
         };
-        // Against the walls the lift takes the parcel at its carried size: the flat top
-        // seen from above is not all of a parcel (a tilted one reaches further down), and a
-        // wall is not pushed aside.
-        let lift_static = HeldParcel {
-            inflate: -0.005,
-            ..carry
-        };
+        // Against the walls (not pushed aside) the lift takes the parcel as far as it can
+        // reach below its flat top: a box lies within its top face's footprint grown by its
+        // depth times the sine of the face's tilt (a level face's box stands on its own
+        // footprint, one tilted 20° reaches a third of its depth further). At most the
+        // carried size. (Always the carried size, at least 30 cm around the grasp, refused
+        // every narrow parcel beside a wall.)
+        let up = container.rotation.inverse() * (grasp.rotation * -Vector3::z());
+        let spread = height * (1.0 - up.z.clamp(-1.0, 1.0).powi(2)).sqrt();
+        let reach = [top.half[0] + spread, top.half[1] + spread];
+        let lift_static =
+            if !corners.is_empty() && 4.0 * reach[0] * reach[1] < carry.size.x * carry.size.y {
+                let centre = container
+                    * Isometry3::from_parts(
+                        Translation3::new(top.centre[0], top.centre[1], g.z - height / 2.0),
+                        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), top.angle),
+                    );
+                HeldParcel {
+                    inflate: -0.005,
+                    ..HeldParcel::from_poses(
+                        grasp,
+                        &centre,
+                        Vector3::new(2.0 * reach[0], 2.0 * reach[1], height),
+                    )
+                }
+            } else {
+                HeldParcel {
+                    inflate: -0.005,
+                    ..carry
+                }
+            };
         HeldEstimate {
             lift,
             lift_static,
@@ -1398,12 +1423,14 @@ impl PickPlanner {
         // Once lifted clear of its column, the column's boxes are obstacles again (they reach
         // down to the container floor; what lies under the grasped parcel is still there) and
         // the parcel is carried at its conservative size. If the lifted parcel is not clear
-        // yet at that size (a taller neighbour), the flat-top size, then the column cleared,
-        // are kept.
+        // yet at that size (a taller neighbour, a wall beside it), the size the lift took it
+        // at against the walls, then that with the column cleared, are kept: never the
+        // smaller flat top the lift takes among the neighbours (with it, a parcel flush
+        // against the back wall met that wall on the transfer).
         let (carrying, placing, transfer_cleared) = [
             (est.carry, &self.world, false),
-            (est.lift, &self.world, false),
-            (est.lift, &cleared, true),
+            (est.lift_static, &self.world, false),
+            (est.lift_static, &cleared, true),
         ]
         .into_iter()
         .map(|(h, w, c)| {
@@ -1416,7 +1443,7 @@ impl PickPlanner {
         .find(|(c, _, _)| c.is_free(&q_lifted))
         .ok_or_else(|| {
             if debug {
-                let c = carrying_checker(&self.robot, &cleared, est.lift, p.padding);
+                let c = carrying_checker(&self.robot, &cleared, est.lift_static, p.padding);
                 tracing::debug!(
                     candidate = c_id,
                     "lifted not free: {}",

@@ -450,6 +450,99 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
 }
 
 #[test]
+fn a_narrow_level_parcel_against_a_wall_is_lifted_and_carried_at_its_whole_top() {
+    use kiste_interfaces::picking::CollisionBox;
+    use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+    // The cell's suction lance: the wrist stays above the container.
+    let lance = kiste_collision_model::ToolConfig {
+        tcp: kiste_scene::PoseConfig::from_xyz([0.0, 0.0, 0.9]),
+        parts: vec![
+            kiste_collision_model::ToolPart {
+                name: "lance".to_owned(),
+                radius: 0.035,
+                from: 0.0,
+                to: 0.85,
+            },
+            kiste_collision_model::ToolPart {
+                name: "suction cup".to_owned(),
+                radius: 0.03,
+                from: 0.85,
+                to: 0.9,
+            },
+        ],
+    }
+    .build("tool")
+    .unwrap();
+    let desc = kiste_scene::CellDescription::load(&PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/cells/reference-cell.ron"
+    )))
+    .unwrap();
+    // A 14 cm wide top at 0.45 m against the container's +x wall (inner x up to 0.6 m), 30 cm
+    // long: narrower than the smallest footprint a carried parcel is estimated with. Tilted,
+    // it rises towards the wall.
+    let plan_tilted = |tilt: f64| {
+        let mut planner =
+            kiste_planner::PickPlanner::for_cell(&desc, lance.clone(), PickParams::default())
+                .unwrap();
+        let rise = tilt.tan() * 0.14;
+        let boxes: Vec<CollisionBox> = (0..7)
+            .map(|i| {
+                let x0 = 0.44 + 0.02 * i as f64;
+                CollisionBox {
+                    min: [x0, -0.15, 0.02],
+                    max: [x0 + 0.02, 0.15, 0.45 + rise * (i as f64 + 1.0) / 7.0],
+                }
+            })
+            .collect();
+        planner.set_snapshot_boxes(&boxes);
+        let container = *planner.world().container_pose();
+        // The cup along the face's normal, at the top's middle.
+        let rot = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI - tilt);
+        let grasp =
+            container * Isometry3::from_parts(Translation3::new(0.51, 0.0, 0.45 + rise / 2.0), rot);
+        let candidate = GraspCandidate {
+            pose: kiste_scene::component::pose_to_msg(&grasp),
+            ..GraspCandidate::default()
+        };
+        let scan = planner.params().scan_pose;
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let plan = planner.plan(
+            &scan,
+            &[candidate],
+            Instant::now() + Duration::from_secs(20),
+            &mut rng,
+        );
+        (plan, grasp, container)
+    };
+    // Level, the box stands on its top's footprint: lifted along the wall, and carried at
+    // least as its whole top (the flat top, up to 2 cm from the wall, is the parcel's).
+    let (plan, grasp, container) = plan_tilted(0.0);
+    let plan = plan.unwrap_or_else(|f| panic!("the level parcel lifts: {:?}", f.reasons));
+    let held = grasp * plan.held.grip;
+    let wall_side = held.inverse_transform_point(&(container * Point3::new(0.57, 0.0, 0.4)));
+    let h = plan.held.half_extents();
+    assert!(
+        (0..3).all(|k| wall_side[k].abs() <= h[k]),
+        "the carried parcel ends short of its top's wall side: {:?}",
+        plan.held
+    );
+    // Tilted 35°, rising towards the wall, the box under the face may reach into the wall's
+    // side as far as the snapshot can tell: refused.
+    let refused = plan_tilted(0.6)
+        .0
+        .expect_err("a steep parcel may reach under the wall");
+    assert!(
+        refused
+            .reasons
+            .iter()
+            .all(|(_, r)| *r == kiste_planner::CandidateFailure::NoLift),
+        "{:?}",
+        refused.reasons
+    );
+}
+
+#[test]
 fn an_operators_grasp_is_planned_without_the_lift_guard_but_with_every_collision_check() {
     use kiste_interfaces::picking::CollisionBox;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
