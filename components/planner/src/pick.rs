@@ -42,7 +42,8 @@ pub struct PickParams {
     /// Straight lift after gripping: the TCP ends this far above the grasp (m).
     pub lift_height: f64,
     /// If set, the straight lift goes on (where reachable and free) until a parcel reaching
-    /// `parcel_height` below the grasp clears the container's rim by this much (m): the
+    /// `parcel_height` below the grasp (less where the container floor is nearer: nothing
+    /// lies below it) clears the container's rim by this much (m): the
     /// transfer then starts above the walls, which a held parcel larger than its estimate
     /// would otherwise meet when it swings sideways inside the container.
     pub rim_clearance: Option<f64>,
@@ -1371,7 +1372,9 @@ impl PickPlanner {
             let container = self.world.cell().container();
             let rim = self.world.container_pose()
                 * Point3::new(0.0, 0.0, container.wall_thickness + container.inner_size.z);
-            let clear = rim.z + p.parcel_height + clearance - grasp.translation.z;
+            // The parcel reaches at most its estimated depth below the grasp (`parcel_height`,
+            // less where the container floor is nearer: nothing lies below the floor).
+            let clear = rim.z + est.carry.size.z + clearance - grasp.translation.z;
             if clear > p.lift_height {
                 heights.insert(0, clear);
             }

@@ -450,7 +450,7 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
 }
 
 #[test]
-fn a_narrow_level_parcel_against_a_wall_is_lifted_and_carried_at_its_whole_top() {
+fn a_parcel_beside_a_wall_is_lifted_at_its_body_and_a_low_one_over_the_rim() {
     use kiste_interfaces::picking::CollisionBox;
     use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
     // The cell's suction lance: the wrist stays above the container.
@@ -481,17 +481,17 @@ fn a_narrow_level_parcel_against_a_wall_is_lifted_and_carried_at_its_whole_top()
     // A 14 cm wide top at 0.45 m against the container's +x wall (inner x up to 0.6 m), 30 cm
     // long: narrower than the smallest footprint a carried parcel is estimated with. Tilted,
     // it rises towards the wall.
-    let plan_tilted = |tilt: f64| {
+    let plan_tilted = |tilt: f64, top: f64, x: f64| {
         let mut planner =
             kiste_planner::PickPlanner::for_cell(&desc, lance.clone(), PickParams::default())
                 .unwrap();
         let rise = tilt.tan() * 0.14;
         let boxes: Vec<CollisionBox> = (0..7)
             .map(|i| {
-                let x0 = 0.44 + 0.02 * i as f64;
+                let x0 = x - 0.07 + 0.02 * i as f64;
                 CollisionBox {
                     min: [x0, -0.15, 0.02],
-                    max: [x0 + 0.02, 0.15, 0.45 + rise * (i as f64 + 1.0) / 7.0],
+                    max: [x0 + 0.02, 0.15, top + rise * (i as f64 + 1.0) / 7.0],
                 }
             })
             .collect();
@@ -500,7 +500,7 @@ fn a_narrow_level_parcel_against_a_wall_is_lifted_and_carried_at_its_whole_top()
         // The cup along the face's normal, at the top's middle.
         let rot = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI - tilt);
         let grasp =
-            container * Isometry3::from_parts(Translation3::new(0.51, 0.0, 0.45 + rise / 2.0), rot);
+            container * Isometry3::from_parts(Translation3::new(x, 0.0, top + rise / 2.0), rot);
         let candidate = GraspCandidate {
             pose: kiste_scene::component::pose_to_msg(&grasp),
             ..GraspCandidate::default()
@@ -513,11 +513,11 @@ fn a_narrow_level_parcel_against_a_wall_is_lifted_and_carried_at_its_whole_top()
             Instant::now() + Duration::from_secs(20),
             &mut rng,
         );
-        (plan, grasp, container)
+        (plan, grasp, container, planner)
     };
     // Level, the box stands on its top's footprint: lifted along the wall, and carried at
     // least as its whole top (the flat top, up to 2 cm from the wall, is the parcel's).
-    let (plan, grasp, container) = plan_tilted(0.0);
+    let (plan, grasp, container, _) = plan_tilted(0.0, 0.45, 0.51);
     let plan = plan.unwrap_or_else(|f| panic!("the level parcel lifts: {:?}", f.reasons));
     let held = grasp * plan.held.grip;
     let wall_side = held.inverse_transform_point(&(container * Point3::new(0.57, 0.0, 0.4)));
@@ -529,7 +529,7 @@ fn a_narrow_level_parcel_against_a_wall_is_lifted_and_carried_at_its_whole_top()
     );
     // Tilted 35°, rising towards the wall, the box under the face may reach into the wall's
     // side as far as the snapshot can tell: refused.
-    let refused = plan_tilted(0.6)
+    let refused = plan_tilted(0.6, 0.45, 0.51)
         .0
         .expect_err("a steep parcel may reach under the wall");
     assert!(
@@ -539,6 +539,28 @@ fn a_narrow_level_parcel_against_a_wall_is_lifted_and_carried_at_its_whole_top()
             .all(|(_, r)| *r == kiste_planner::CandidateFailure::NoLift),
         "{:?}",
         refused.reasons
+    );
+    // In the middle, 13 cm above the container floor, the parcel is no deeper than that: the
+    // lift ends with
+    // it 5 cm above the rim (the transfer starts outside the container), not `parcel_height`
+    // (0.4 m) above it, which was out of reach.
+    let (plan, grasp, _, planner) = plan_tilted(0.0, 0.15, 0.0);
+    let plan = plan.unwrap_or_else(|f| panic!("the low parcel lifts: {:?}", f.reasons));
+    let robot = planner.robot();
+    let lifted = plan
+        .waypoints
+        .iter()
+        .filter(|w| w.segment == kiste_interfaces::picking::PickSegment::Transfer as u32)
+        .map(|w| robot.tcp(&w.position).translation.vector)
+        .take_while(|t| (t.xy() - grasp.translation.vector.xy()).norm() < 0.01)
+        .map(|t| t.z)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let rim = 1.22;
+    let depth = grasp.translation.z - 0.02;
+    assert!(
+        lifted - depth >= rim + 0.05 - 1e-3,
+        "the lift ends at {lifted:.3} m: the parcel's bottom {:.3} m",
+        lifted - depth
     );
 }
 
