@@ -112,11 +112,6 @@ pub struct PickParams {
     /// How much the snapshot's boxes are grown sideways and upwards (the collision model's
     /// `HierarchyParams::margin`), m.
     pub snapshot_margin: f64,
-    /// Points this close to the container's inner walls are left out of the snapshot (the
-    /// collision model's `HierarchyParams::wall_clearance`), m: a flat top seen that close to
-    /// a wall may be the parcel's up to the wall, so the lift against the walls grows it by
-    /// this much.
-    pub wall_clearance: f64,
     /// Where every pick ends (the scan pose), rad.
     pub scan_pose: Joints,
     /// RRT-Connect parameters of each free-space segment.
@@ -159,7 +154,6 @@ impl Default for PickParams {
             lift_depth: 0.4,
             surface_tolerance: 0.03,
             snapshot_margin: 0.01,
-            wall_clearance: 0.01,
             scan_pose: [0.0, -1.3, 1.6, 0.0, 1.3, 0.0],
             rrt: RrtParams {
                 max_iterations: 4000,
@@ -934,10 +928,7 @@ impl PickPlanner {
         // every narrow parcel beside a wall.)
         let up = container.rotation.inverse() * (grasp.rotation * -Vector3::z());
         let spread = height * (1.0 - up.z.clamp(-1.0, 1.0).powi(2)).sqrt();
-        // Grown by the wall clearance too: points that close to a wall are not in the
-        // snapshot (without it, a parcel flush against the back wall met the wall).
-        let grow = spread + p.wall_clearance;
-        let reach = [top.half[0] + grow, top.half[1] + grow];
+        let reach = [top.half[0] + spread, top.half[1] + spread];
         let lift_static =
             if !corners.is_empty() && 4.0 * reach[0] * reach[1] < carry.size.x * carry.size.y {
                 let centre = container

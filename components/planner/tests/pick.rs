@@ -478,7 +478,7 @@ fn a_parcel_beside_a_wall_is_lifted_at_its_body_and_a_low_one_over_the_rim() {
         "/../../configs/cells/reference-cell.ron"
     )))
     .unwrap();
-    // A 14 cm wide top at 0.45 m 4 cm from the container's +x wall (inner x up to 0.6 m), 30 cm
+    // A 14 cm wide top at 0.45 m against the container's +x wall (inner x up to 0.6 m), 30 cm
     // long: narrower than the smallest footprint a carried parcel is estimated with. Tilted,
     // it rises towards the wall.
     let plan_tilted = |tilt: f64, top: f64, x: f64| {
@@ -517,10 +517,10 @@ fn a_parcel_beside_a_wall_is_lifted_at_its_body_and_a_low_one_over_the_rim() {
     };
     // Level, the box stands on its top's footprint: lifted along the wall, and carried at
     // least as its whole top (the flat top, up to 2 cm from the wall, is the parcel's).
-    let (plan, grasp, container, _) = plan_tilted(0.0, 0.45, 0.49);
+    let (plan, grasp, container, _) = plan_tilted(0.0, 0.45, 0.51);
     let plan = plan.unwrap_or_else(|f| panic!("the level parcel lifts: {:?}", f.reasons));
     let held = grasp * plan.held.grip;
-    let wall_side = held.inverse_transform_point(&(container * Point3::new(0.55, 0.0, 0.4)));
+    let wall_side = held.inverse_transform_point(&(container * Point3::new(0.57, 0.0, 0.4)));
     let h = plan.held.half_extents();
     assert!(
         (0..3).all(|k| wall_side[k].abs() <= h[k]),
@@ -529,7 +529,7 @@ fn a_parcel_beside_a_wall_is_lifted_at_its_body_and_a_low_one_over_the_rim() {
     );
     // Tilted 35°, rising towards the wall, the box under the face may reach into the wall's
     // side as far as the snapshot can tell: refused.
-    let refused = plan_tilted(0.6, 0.45, 0.49)
+    let refused = plan_tilted(0.6, 0.45, 0.51)
         .0
         .expect_err("a steep parcel may reach under the wall");
     assert!(
