@@ -382,7 +382,6 @@ fn init_logging(spec: &InstanceSpec) {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .with_ansi(false)
-        .without_time()
         .with_target(false)
         .try_init();
     tracing::debug!(
