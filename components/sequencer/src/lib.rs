@@ -24,9 +24,13 @@
 //! let robot = RobotState::default();
 //! let out = seq.step(&Inputs { robot: Some(&robot), ..Inputs::default() }, 1_000);
 //! assert_eq!(seq.state(), SequencerState::ToScanPose);
-//! let (header, waypoints) = out.path.expect("a path to the scan pose");
-//! assert_eq!(waypoints[0].position, config.scan_pose);
-//! assert_eq!(seq.current_path(), Some(header.path_id));
+//! // The way there is the planner's to check first: a request, no path yet.
+//! let out = if out.plan_request.is_some() { out } else {
+//!     seq.step(&Inputs { robot: Some(&robot), ..Inputs::default() }, 2_000)
+//! };
+//! let request = out.plan_request.expect("the way to the scan pose, to be checked");
+//! assert!(out.path.is_none());
+//! assert_eq!(request.goal, config.scan_pose);
 //! # Ok::<(), String>(())
 //! ```
 

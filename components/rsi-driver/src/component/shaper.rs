@@ -292,7 +292,8 @@ pub struct ShaperCounters {
 /// s.step(None, 1, None); // the stream stopped: brake from 1 rad/s at 2 rad/s²
 /// assert_eq!(s.mode(), ShaperMode::Braking);
 /// while s.mode() == ShaperMode::Braking { s.step(None, 1, None); }
-/// assert!((s.target()[0] - (0.12 + 0.25)).abs() < 0.02);
+/// // v²/2D, plus v·D/2J for building up and releasing the deceleration at the jerk limit.
+/// assert!((s.target()[0] - (0.12 + 0.25 + 0.05)).abs() < 0.02, "{:?}", s.target());
 /// ```
 #[derive(Debug, Clone)]
 pub struct Shaper {
