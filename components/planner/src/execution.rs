@@ -15,6 +15,16 @@
 //! planner's `execution` configuration must match the `motion-generator`'s; the plan carries
 //! the speed scale to the sequencer, which runs the plan at it).
 //!
+//! A blended run must also be safe to *stop* anywhere. When the set-point stream ends (the
+//! generator died, a link broke), the driver continues the last set-point for a few cycles
+//! and then brakes on the straight joint-space line the robot was moving along
+//! ([`BrakeConfig`]). On a phase-synchronised segment that line is the segment itself; on a
+//! blended one, which curves, the line leaves the checked trajectory, by centimetres at the
+//! tool when the robot is fast — measured in the cell: a generator killed while the lance went
+//! down beside the container's wall braked it into the wall. So every few cycles the line to
+//! where the robot would come to rest is checked too, and so is the straight line from there
+//! to the waypoint the run was heading for (how the sequencer resends a lost path).
+//!
 //! ```
 //! use kiste_planner::StateValidity;
 //! use kiste_planner::execution::ExecutionModel;
@@ -35,10 +45,12 @@
 //! let start = [0.0, -1.5, 0.0, 0.0, 0.0, 0.0];
 //! let corner = [1.0, -1.3, 0.0, 0.0, 0.0, 0.0];
 //! let goal = [1.2, -0.3, 0.0, 0.0, 0.0, 0.0];
-//! // Blended through the corner, the trajectory strays about 30 mrad from the polyline.
+//! // Blended through the corner, the trajectory strays about 30 mrad from the polyline; a
+//! // stream lost on the way brakes on the tangent, further off it.
 //! let path = [start, corner, goal];
 //! assert!(!model.blend_free(&Tube(path, 0.01), &start, &[corner, goal], 0.005).unwrap());
-//! assert!(model.blend_free(&Tube(path, 0.05), &start, &[corner, goal], 0.005).unwrap());
+//! assert!(!model.blend_free(&Tube(path, 0.05), &start, &[corner, goal], 0.005).unwrap());
+//! assert!(model.blend_free(&Tube(path, 0.1), &start, &[corner, goal], 0.005).unwrap());
 //! ```
 
 use kiste_motion_generator::component::LimitsSource;
@@ -54,9 +66,41 @@ use crate::space::StateValidity;
 /// Longest blended run simulated (s); a run that does not finish in it counts as not free.
 const MAX_RUN_S: f64 = 120.0;
 
-/// Every this many cycles of a blended run, the straight line from the set-point to the
-/// waypoint it heads for (how a lost path is resent) is checked too.
+/// Every this many cycles of a blended run, the braking line from the set-point and the
+/// straight line from where the robot stops to the waypoint it heads for (how a lost path is
+/// resent) are checked too.
 const RESUME_CHECK_EVERY: usize = 4;
+
+/// The braking distance checked is this much longer than the model's (the model steps the
+/// driver's ramp on the generator's cycle, the driver on the robot's frames).
+const BRAKE_MARGIN: f64 = 1.02;
+
+/// How the robot stops when the set-point stream ends: the driver's braking ramp (the RSI
+/// driver's `brake_deceleration` and `brake_jerk`, and how long it extrapolates the last
+/// set-point first). The defaults are the RSI driver's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BrakeConfig {
+    /// How long the last set-point is continued before the ramp starts (s): the RSI driver
+    /// extrapolates it two cycles.
+    pub delay: f64,
+    /// The ramp's deceleration as a share of the limits' accelerations (the RSI driver's
+    /// default `brake_deceleration` is the KR 150's acceleration limits: 1).
+    pub deceleration_share: f64,
+    /// The ramp's jerk as a share of the limits' jerks (the RSI driver's default
+    /// `brake_jerk` is the KR 150's: 1).
+    pub jerk_share: f64,
+}
+
+impl Default for BrakeConfig {
+    fn default() -> Self {
+        BrakeConfig {
+            delay: 0.024,
+            deceleration_share: 1.0,
+            jerk_share: 1.0,
+        }
+    }
+}
 
 /// The motion generator the plans are checked against.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -69,6 +113,8 @@ pub struct ExecutionConfig {
     /// The share of the limits the plan's motions run at (0 < s ≤ 1); the plan carries it to
     /// the sequencer.
     pub speed_scale: f64,
+    /// How the driver stops the robot when the set-point stream ends.
+    pub brake: BrakeConfig,
 }
 
 impl Default for ExecutionConfig {
@@ -77,6 +123,7 @@ impl Default for ExecutionConfig {
             cycle_time: 0.012,
             limits: LimitsSource::Kr150,
             speed_scale: 1.0,
+            brake: BrakeConfig::default(),
         }
     }
 }
@@ -88,7 +135,7 @@ impl ExecutionConfig {
             .limits
             .load()
             .map_err(|e| ("execution.limits".to_owned(), e))?;
-        ExecutionModel::new(self.cycle_time, limits, self.speed_scale)
+        ExecutionModel::new(self.cycle_time, limits, self.speed_scale)?.with_brake(self.brake)
     }
 }
 
@@ -98,6 +145,7 @@ pub struct ExecutionModel {
     cycle_time: f64,
     limits: JointLimits,
     speed_scale: f64,
+    brake: BrakeConfig,
 }
 
 impl Default for ExecutionModel {
@@ -107,6 +155,7 @@ impl Default for ExecutionModel {
             cycle_time: 0.012,
             limits: JointLimits::kr150(),
             speed_scale: 1.0,
+            brake: BrakeConfig::default(),
         }
     }
 }
@@ -136,7 +185,102 @@ impl ExecutionModel {
             cycle_time,
             limits,
             speed_scale,
+            brake: BrakeConfig::default(),
         })
+    }
+
+    /// The same model with the driver braking as `brake` says; the error is `(field,
+    /// reason)`.
+    pub fn with_brake(mut self, brake: BrakeConfig) -> Result<Self, (String, String)> {
+        let checks = [
+            ("delay", brake.delay, 0.0, 1.0),
+            ("deceleration_share", brake.deceleration_share, 0.01, 2.0),
+            ("jerk_share", brake.jerk_share, 0.01, 2.0),
+        ];
+        for (field, value, min, max) in checks {
+            if !(min..=max).contains(&value) {
+                return Err((
+                    format!("execution.brake.{field}"),
+                    format!("must be in [{min}, {max}], is {value}"),
+                ));
+            }
+        }
+        self.brake = brake;
+        Ok(self)
+    }
+
+    /// Where the robot comes to rest when the set-point stream ends at set-point `(position,
+    /// velocity, acceleration)`: continued for the brake's delay, then braked on the straight
+    /// joint-space line along its velocity, jerk-limited, at the tightest axis' share of the
+    /// limits (the RSI driver's ramp), lengthened by [`BRAKE_MARGIN`] and kept inside the
+    /// joint range.
+    ///
+    /// ```
+    /// use kiste_planner::execution::ExecutionModel;
+    ///
+    /// let m = ExecutionModel::default();
+    /// let q = [0.0, -1.5, 1.5, 0.0, 1.0, 0.0];
+    /// // A1 at 1 rad/s brakes at 3 rad/s²: about 1²/(2·3) ≈ 0.17 rad, plus the delay and the
+    /// // jerk-limited ends of the ramp.
+    /// let stop = m.braking_stop(&q, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.0; 6]);
+    /// assert!(stop[0] > 0.2 && stop[0] < 0.35, "{stop:?}");
+    /// assert_eq!(&stop[1..], &q[1..]);
+    /// // At rest it stays.
+    /// assert_eq!(m.braking_stop(&q, &[0.0; 6], &[0.0; 6]), q);
+    /// ```
+    pub fn braking_stop(
+        &self,
+        position: &Joints,
+        velocity: &Joints,
+        acceleration: &Joints,
+    ) -> Joints {
+        // The driver tracks its own targets: its velocity is their last difference, the
+        // extrapolation's half a cycle before the ramp starts.
+        let t = self.brake.delay;
+        let dt = self.cycle_time;
+        let mut start = *position;
+        let mut v = *velocity;
+        for i in 0..6 {
+            start[i] += velocity[i] * t + 0.5 * acceleration[i] * t * t;
+            v[i] += acceleration[i] * (t - 0.5 * dt).max(0.0);
+        }
+        let speed = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if speed.is_nan() || speed <= 1e-9 {
+            return self.clamped(start);
+        }
+        let d = v.map(|x| x / speed);
+        let (mut dec, mut jerk) = (f64::INFINITY, f64::INFINITY);
+        for (axis, di) in self.limits.axes.iter().zip(d) {
+            if di.abs() > 1e-12 {
+                dec = dec.min(self.brake.deceleration_share * axis.max_acceleration / di.abs());
+                jerk = jerk.min(self.brake.jerk_share * axis.max_jerk / di.abs());
+            }
+        }
+        let along: f64 = (0..6).map(|i| acceleration[i] * d[i]).sum();
+        let (mut a, mut s, mut distance) = (along.clamp(-dec, dec), speed, 0.0);
+        // The driver's ramp, cycle by cycle: toward the strongest deceleration that can still
+        // be released to zero by the time the speed is zero, at most by the jerk per cycle.
+        for _ in 0..100_000 {
+            let wanted = (-(2.0 * jerk * s).sqrt()).max(-dec);
+            a = wanted.clamp(a - jerk * dt, a + jerk * dt);
+            s += a * dt;
+            if s <= 0.5 * jerk * dt * dt {
+                break;
+            }
+            distance += s * dt;
+        }
+        let mut stop = start;
+        for i in 0..6 {
+            stop[i] += d[i] * distance * BRAKE_MARGIN;
+        }
+        self.clamped(stop)
+    }
+
+    fn clamped(&self, mut q: Joints) -> Joints {
+        for (v, axis) in q.iter_mut().zip(&self.limits.axes) {
+            *v = v.clamp(axis.position_min, axis.position_max);
+        }
+        q
     }
 
     /// The speed scale the runs are checked at.
@@ -192,14 +336,20 @@ impl ExecutionModel {
             if !motion_free(&last, &sp.position) {
                 return Ok(false);
             }
-            // A path lost here (the generator restarted, the robot braked) is sent again
-            // from where the robot stands to the waypoint it was heading for, stopping at
-            // each: that straight line must be free too.
-            if cycle.is_multiple_of(RESUME_CHECK_EVERY)
-                && sp.state == MotionState::Moving
-                && !motion_free(&sp.position, &waypoints[heading])
-            {
-                return Ok(false);
+            // A stream lost here brakes the robot on the straight line it is moving along:
+            // that line must be free. The path is then sent again from where the robot
+            // stopped to the waypoint it was heading for (planned around what blocks the
+            // straight line): the straight line from the set-point there is checked, so a way
+            // back exists where the robot is still slow.
+            if cycle.is_multiple_of(RESUME_CHECK_EVERY) && sp.state == MotionState::Moving {
+                let stop = self.braking_stop(&sp.position, &sp.velocity, &sp.acceleration);
+                if !motion_free(&sp.position, &stop) {
+                    tracing::debug!(cycle, heading, "a stop here brakes into an obstacle");
+                    return Ok(false);
+                }
+                if !motion_free(&sp.position, &waypoints[heading]) {
+                    return Ok(false);
+                }
             }
             last = sp.position;
             match sp.state {
@@ -247,16 +397,105 @@ mod tests {
     }
 
     #[test]
-    fn the_check_covers_the_whole_run_up_to_the_goal() {
-        // The goal itself lies beyond the ceiling: the run cannot be free.
+    fn the_check_covers_the_whole_run_up_to_the_goal_and_its_stops() {
         let m = ExecutionModel::default();
         let start = [0.0, -1.5, 0.0, 0.0, 0.0, 0.0];
         let wps = [
             [0.5, -1.5, 0.0, 0.0, 0.0, 0.0],
             [1.0, -1.5, 0.0, 0.0, 0.0, 0.0],
         ];
+        // The goal itself lies beyond the ceiling: the run cannot be free.
         assert!(!m.blend_free(&Ceiling(0.9), &start, &wps, 0.005).unwrap());
-        assert!(m.blend_free(&Ceiling(1.0), &start, &wps, 0.005).unwrap());
+        // A stream lost while the run still accelerates toward the goal (after passing the
+        // first waypoint) is continued for the driver's two cycles and braked from there: it
+        // stops beyond the goal, so a ceiling right at the goal refuses the run.
+        assert!(!m.blend_free(&Ceiling(1.0), &start, &wps, 0.005).unwrap());
+        let stops = |m: &ExecutionModel| {
+            let config = GeneratorConfig {
+                cycle_time: 0.012,
+                max_waypoints: 2,
+                limits: JointLimits::kr150(),
+            };
+            let mut f = PathFollower::new(&config, &JointState::at_rest(start)).unwrap();
+            let path = Path {
+                id: 1,
+                waypoints: &wps,
+                speed_scale: 1.0,
+                mode: PathMode::Blend,
+            };
+            f.set_path(&path).unwrap();
+            let mut furthest = f64::NEG_INFINITY;
+            while f.update().state == MotionState::Moving {
+                let sp = f.setpoint();
+                let stop = m.braking_stop(&sp.position, &sp.velocity, &sp.acceleration);
+                furthest = furthest.max(stop[0]);
+            }
+            furthest
+        };
+        let furthest = stops(&m);
+        assert!(furthest > 1.0 && furthest < 1.1, "{furthest}");
+        assert!(
+            m.blend_free(&Ceiling(furthest + 0.01), &start, &wps, 0.005)
+                .unwrap()
+        );
+        // Without the delay the driver's ramp stops no later than the generator would.
+        let prompt = m
+            .with_brake(BrakeConfig {
+                delay: 0.0,
+                ..BrakeConfig::default()
+            })
+            .unwrap();
+        let furthest = stops(&prompt);
+        assert!(furthest < 1.0 + 0.02 * 0.6, "{furthest}");
+    }
+
+    #[test]
+    fn a_run_whose_stops_brake_into_an_obstacle_is_not_blended() {
+        // Free within 0.06 rad of the polyline start → corner → goal: the blended
+        // trajectory (30 mrad off at the corner) fits, the braking lines along its tangent
+        // leave it.
+        struct Tube([Joints; 3], f64);
+        impl StateValidity for Tube {
+            fn is_free(&self, q: &Joints) -> bool {
+                self.0.windows(2).any(|w| {
+                    let d: Vec<f64> = (0..6).map(|i| w[1][i] - w[0][i]).collect();
+                    let len2: f64 = d.iter().map(|x| x * x).sum();
+                    let t = ((0..6).map(|i| (q[i] - w[0][i]) * d[i]).sum::<f64>() / len2)
+                        .clamp(0.0, 1.0);
+                    (0..6)
+                        .map(|i| (q[i] - w[0][i] - t * d[i]).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                        < self.1
+                })
+            }
+        }
+        let start = [0.0, -1.5, 0.0, 0.0, 0.0, 0.0];
+        let corner = [1.0, -1.3, 0.0, 0.0, 0.0, 0.0];
+        let goal = [1.2, -0.3, 0.0, 0.0, 0.0, 0.0];
+        let tube = Tube([start, corner, goal], 0.06);
+        let m = ExecutionModel::default();
+        assert!(!m.blend_free(&tube, &start, &[corner, goal], 0.005).unwrap());
+        // The same check with a driver that stops on the spot: the trajectory alone is free.
+        let instant = m
+            .with_brake(BrakeConfig {
+                delay: 0.0,
+                deceleration_share: 2.0,
+                jerk_share: 2.0,
+            })
+            .unwrap();
+        assert!(
+            instant
+                .blend_free(&tube, &start, &[corner, goal], 0.005)
+                .unwrap()
+        );
+        let e = m
+            .with_brake(BrakeConfig {
+                jerk_share: 0.0,
+                ..BrakeConfig::default()
+            })
+            .unwrap_err();
+        assert_eq!(e.0, "execution.brake.jerk_share");
     }
 
     #[test]

@@ -1622,20 +1622,17 @@ impl PickPlanner {
         ];
         // A straight motion's waypoints are `cartesian_step` apart: blended through all of
         // them the generator must be able to stop within each short step, so it crawls.
-        // Every `thin`-th of them (and the last) is tried first.
+        // Every `thin`-th of them (and the last) is tried first, then every half as many
+        // (slower: a run refused because a stop on the way would brake into a neighbour is
+        // often free a little slower).
         let thin = (p.blend_spacing / p.cartesian_step).floor().max(1.0) as usize;
-        let sparse: Vec<Vec<Joints>> = parts
-            .iter()
-            .enumerate()
-            .map(|(k, (_, _, run, _))| {
-                let step = if matches!(k, 0 | 3 | 6) { 1 } else { thin };
-                run.iter()
-                    .enumerate()
-                    .filter(|(i, _)| (i + 1) % step == 0 || i + 1 == run.len())
-                    .map(|(_, q)| *q)
-                    .collect()
-            })
-            .collect();
+        let thinned = |run: &[Joints], every: usize| -> Vec<Joints> {
+            run.iter()
+                .enumerate()
+                .filter(|(i, _)| (i + 1) % every == 0 || i + 1 == run.len())
+                .map(|(_, q)| *q)
+                .collect()
+        };
         let step = p.rrt.check_step;
         let mut wps: Vec<PlanWaypoint> = Vec::new();
         let mut waypoint_parts: Vec<usize> = Vec::new();
@@ -1666,16 +1663,35 @@ impl PickPlanner {
             };
             // (A run of one waypoint is a straight joint-space move: the sequencer sends it
             // stopping, and it was checked as such where it was planned.)
-            let (chosen, blend): (&[Joints], bool) = if run.len() < 2 {
-                (run, false)
-            } else if sparse[k].len() >= 2 && sparse[k].len() < run.len() && free(&sparse[k]) {
-                (&sparse[k], true)
-            } else if free(run) {
-                (run, true)
+            let (chosen, blend): (Vec<Joints>, bool) = if run.len() < 2 {
+                (run.to_vec(), false)
             } else {
-                (run, false)
+                // Free-space paths (parts 0, 3, 6) are blended through all their waypoints.
+                let mut every = if matches!(k, 0 | 3 | 6) { 1 } else { thin };
+                loop {
+                    let sparse = thinned(run, every);
+                    if sparse.len() >= 2 && sparse.len() < run.len() && free(&sparse) {
+                        break (sparse, true);
+                    }
+                    if every <= 2 {
+                        break if free(run) {
+                            (run.to_vec(), true)
+                        } else {
+                            (run.to_vec(), false)
+                        };
+                    }
+                    every /= 2;
+                }
             };
             blended += usize::from(blend);
+            tracing::debug!(
+                candidate = c.id,
+                part = k,
+                waypoints = chosen.len(),
+                of = run.len(),
+                blend,
+                "run assembled"
+            );
             for (i, q) in chosen.iter().enumerate() {
                 push(&mut wps, k, seg, q, !blend || i + 1 == chosen.len());
             }

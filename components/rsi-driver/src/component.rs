@@ -137,9 +137,12 @@ pub struct RsiComponentConfig {
     /// the ramp brakes up to 5 % harder where that is needed.
     #[serde(default = "default_brake_deceleration")]
     pub brake_deceleration: Joints,
-    /// Jerk of the braking ramp, rad/s³ per axis (default: half the KR 150's, 5 × its
-    /// acceleration limit). The ramp is jerk-limited: a robot servo given an acceleration
-    /// step may ring (the simulated KR 150 does, by ±0.7 rad).
+    /// Jerk of the braking ramp, rad/s³ per axis (default: the KR 150's, 10 × its
+    /// acceleration limit, at which the motion generator runs its own stops). The ramp is
+    /// jerk-limited: a robot servo given an acceleration step may ring (the simulated KR 150
+    /// does, by ±0.7 rad). At half the robot's jerk, a stream lost while the robot
+    /// accelerated hard kept accelerating for 0.2 s and braked ~1 rad of A1 from 1.3 rad/s,
+    /// and one lost while it decelerated onto a waypoint overshot it by v·D/2J.
     #[serde(default = "default_brake_jerk")]
     pub brake_jerk: Joints,
     /// Largest distance, radians, between the held position and a set-point that resumes
@@ -177,7 +180,7 @@ fn default_brake_deceleration() -> Joints {
     [3.0, 3.0, 3.5, 6.0, 6.0, 8.0]
 }
 fn default_brake_jerk() -> Joints {
-    default_brake_deceleration().map(|a| 5.0 * a)
+    default_brake_deceleration().map(|a| 10.0 * a)
 }
 fn default_resume_tolerance() -> f64 {
     2e-4
