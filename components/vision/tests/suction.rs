@@ -205,7 +205,7 @@ fn gripper_files_parse_and_bad_values_name_the_field() {
     let p = SuctionGripper::plate();
     assert_eq!(p.contact.semi_axes(), (0.08, 0.04));
     let bad = kiste_vision::suction::SUCTION_CUP_60_RON
-        .replace("min_coverage: 0.97", "min_coverage: 1.5");
+        .replace("min_coverage: 0.99", "min_coverage: 1.5");
     let err = SuctionGripper::from_ron(&bad, "cup.ron").unwrap_err();
     assert!(err.to_string().contains("acceptance.min_coverage"), "{err}");
     let unknown =
