@@ -104,6 +104,9 @@ pub struct PlannerConfig {
     pub surface_tolerance: f64,
     /// The collision model's box margin (`HierarchyParams::margin`), m.
     pub snapshot_margin: f64,
+    /// The collision model's `wall_clearance` (m): a flat top that close to a wall may be the
+    /// parcel's up to it.
+    pub wall_clearance: f64,
     /// Where every pick ends (rad); the sequencer's scan pose.
     pub scan_pose: Joints,
     /// RRT-Connect edge length (rad).
@@ -160,6 +163,7 @@ impl Default for PlannerConfig {
             lift_depth: p.lift_depth,
             surface_tolerance: p.surface_tolerance,
             snapshot_margin: p.snapshot_margin,
+            wall_clearance: p.wall_clearance,
             scan_pose: p.scan_pose,
             extend_step: p.rrt.extend_step,
             check_step: p.rrt.check_step,
@@ -207,6 +211,7 @@ impl PlannerConfig {
             lift_depth: self.lift_depth,
             surface_tolerance: self.surface_tolerance,
             snapshot_margin: self.snapshot_margin,
+            wall_clearance: self.wall_clearance,
             scan_pose: self.scan_pose,
             rrt: RrtParams {
                 extend_step: self.extend_step,
@@ -290,6 +295,7 @@ impl PlannerConfig {
         positive("lift_depth", self.lift_depth)?;
         positive("surface_tolerance", self.surface_tolerance)?;
         non_negative("snapshot_margin", self.snapshot_margin)?;
+        non_negative("wall_clearance", self.wall_clearance)?;
         for (i, v) in self.scan_pose.iter().enumerate() {
             if !v.is_finite() {
                 return Err(ConfigError::new(

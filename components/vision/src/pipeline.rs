@@ -148,7 +148,9 @@ pub fn estimate_scan_quality(cloud: &CloudIndex, samples: usize) -> Option<ScanQ
 /// * flatness: `max_plane_error ≥ (1.5 σ)²` (σ = noise), the plane error of a flat face;
 /// * coverage: a scan point within `coverage_plane_distance ≥ 2.5 σ` of the plane and
 ///   `coverage_distance ≥ 0.6 × spacing_far` (about half the diagonal of the scan grid)
-///   covers a contact point;
+///   covers a contact point, and the margin the coverage is checked on grows by as much as
+///   the coverage distance (a covered point may lie that far beyond the face: with the
+///   margin left, a disc could hang over the edge of the face it was accepted on);
 /// * fitting error: `max_fitting_error ≥ 1.5 × ((spacing² + spacing_far²) / 12 + σ²)`, the
 ///   mean squared distance of a dense model to the nearest points of such a grid.
 pub fn adapt_acceptance(acc: &SuctionAcceptance, q: &ScanQuality) -> SuctionAcceptance {
@@ -157,6 +159,7 @@ pub fn adapt_acceptance(acc: &SuctionAcceptance, q: &ScanQuality) -> SuctionAcce
     a.max_plane_error = a.max_plane_error.max((1.5 * s).powi(2));
     a.coverage_plane_distance = a.coverage_plane_distance.max(2.5 * s);
     a.coverage_distance = a.coverage_distance.max(0.6 * q.spacing_far);
+    a.edge_margin += a.coverage_distance - acc.coverage_distance;
     let grid = (q.spacing.powi(2) + q.spacing_far.powi(2)) / 12.0;
     a.max_fitting_error = a.max_fitting_error.max(1.5 * (grid + s * s));
     a
@@ -678,6 +681,15 @@ mod tests {
         assert!((a.coverage_plane_distance - 0.0125).abs() < 1e-12);
         assert!(a.max_fitting_error >= acc.max_fitting_error);
         assert_eq!(a.min_coverage, acc.min_coverage);
+        // A coarse scan: the coverage distance grows, and the margin with it.
+        let coarse = ScanQuality {
+            spacing_far: 0.025,
+            ..noisy
+        };
+        let a = adapt_acceptance(&acc, &coarse);
+        assert!((a.coverage_distance - 0.015).abs() < 1e-12);
+        let grown = a.coverage_distance - acc.coverage_distance;
+        assert!((a.edge_margin - (acc.edge_margin + grown)).abs() < 1e-12);
     }
 
     #[test]
