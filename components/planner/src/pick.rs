@@ -112,6 +112,11 @@ pub struct PickParams {
     /// How much the snapshot's boxes are grown sideways and upwards (the collision model's
     /// `HierarchyParams::margin`), m.
     pub snapshot_margin: f64,
+    /// Points this close to the container's inner walls are left out of the snapshot (the
+    /// collision model's `HierarchyParams::wall_clearance`), m: a flat top seen that close to
+    /// a wall may be the parcel's up to the wall, so such a parcel is first moved away from the
+    /// wall and then lifted as reaching this much further.
+    pub wall_clearance: f64,
     /// Where every pick ends (the scan pose), rad.
     pub scan_pose: Joints,
     /// RRT-Connect parameters of each free-space segment.
@@ -154,6 +159,7 @@ impl Default for PickParams {
             lift_depth: 0.4,
             surface_tolerance: 0.03,
             snapshot_margin: 0.01,
+            wall_clearance: 0.01,
             scan_pose: [0.0, -1.3, 1.6, 0.0, 1.3, 0.0],
             rrt: RrtParams {
                 max_iterations: 4000,
@@ -410,6 +416,29 @@ impl<A: StateValidity, B: StateValidity> StateValidity for Both<'_, A, B> {
     }
     fn motion_free(&self, a: &Joints, b: &Joints, max_step: f64) -> bool {
         self.0.motion_free(a, b, max_step) && self.1.motion_free(a, b, max_step)
+    }
+}
+
+/// The lift of a parcel that may reach a wall: until the TCP has moved `distance` along
+/// `away` (horizontal, world frame) from `start`, the parcel as seen (`near`); from there on,
+/// as reaching the walls (`far`, grown by the wall clearance).
+struct AwayFromWalls<'a> {
+    robot: &'a RobotCollider,
+    start: Vector3<f64>,
+    away: Vector3<f64>,
+    distance: f64,
+    near: Checker<'a>,
+    far: Checker<'a>,
+}
+
+impl StateValidity for AwayFromWalls<'_> {
+    fn is_free(&self, q: &Joints) -> bool {
+        let moved = (self.robot.tcp(q).translation.vector - self.start).dot(&self.away);
+        if moved >= self.distance - 1e-3 {
+            self.far.is_free(q)
+        } else {
+            self.near.is_free(q)
+        }
     }
 }
 
@@ -1127,6 +1156,45 @@ impl PickPlanner {
         Ok(path)
     }
 
+    /// Which way, and how far, the parcel held as `held` at `grasp` must move before it is
+    /// lifted, if its footprint comes within `clearance` of the container's inner walls: the
+    /// horizontal unit vector (world frame) away from those walls and the distance (the
+    /// clearance less the gap seen, plus 1 cm). `None` beside no wall, or between two opposite
+    /// ones.
+    fn away_from_walls(
+        &self,
+        grasp: &Isometry3<f64>,
+        held: &HeldParcel,
+        clearance: f64,
+    ) -> Option<(Vector3<f64>, f64)> {
+        let container = *self.world.container_pose();
+        let inner = self.world.cell().container().inner_size;
+        let centre = grasp * held.grip;
+        let h = held.half_extents();
+        let mut offset = Vector3::zeros();
+        for axis in 0..2 {
+            let reach: f64 = (0..3)
+                .map(|k| {
+                    (centre.rotation * Vector3::ith(k, h[k]))
+                        .dot(&(container.rotation * Vector3::ith(axis, 1.0)))
+                        .abs()
+                })
+                .sum();
+            let c = (container.inverse() * Point3::from(centre.translation.vector))[axis];
+            let half = inner[axis] / 2.0;
+            let (gap_low, gap_high) = (c - reach + half, half - (c + reach));
+            let need = |gap: f64| (gap < clearance).then(|| clearance - gap.max(0.0) + 0.01);
+            match (need(gap_low), need(gap_high)) {
+                (Some(_), Some(_)) => return None,
+                (Some(d), None) => offset[axis] = d,
+                (None, Some(d)) => offset[axis] = -d,
+                (None, None) => {}
+            }
+        }
+        let distance = offset.norm();
+        (distance > 0.0).then(|| (container.rotation * offset / distance, distance))
+    }
+
     fn rrt(
         &self,
         checker: &Checker<'_>,
@@ -1362,6 +1430,40 @@ impl PickPlanner {
             query: Query::holding(est.lift_static),
         };
         let lifting = Both(&holding, &holding_walls);
+        // A top seen within the wall clearance of an inner wall may be the parcel's up to the
+        // wall (the collision model leaves points that close out). Lifted straight up, such a
+        // parcel slides along the wall, and the slightest sway of the motion meets it
+        // (measured: a parcel flush against the back wall met it 0.47 m up). So it is first
+        // moved away from those walls by the clearance and 1 cm more (1 cm up too), checked
+        // as seen, and lifted from there as reaching the walls.
+        let away = self.away_from_walls(&grasp, &est.lift_static, p.wall_clearance);
+        let grown = HeldParcel {
+            size: est.lift_static.size
+                + Vector3::new(2.0 * p.wall_clearance, 2.0 * p.wall_clearance, 0.0),
+            ..est.lift_static
+        };
+        let walls_grown = Checker {
+            robot: &self.robot,
+            world: &static_world,
+            query: Query::holding(grown),
+        };
+        let lifting_away = away.map(|(direction, distance)| {
+            let walls = AwayFromWalls {
+                robot: &self.robot,
+                start: grasp.translation.vector,
+                away: direction,
+                distance,
+                near: Checker {
+                    query: Query::holding(est.lift_static),
+                    ..walls_grown
+                },
+                far: Checker { ..walls_grown },
+            };
+            (direction * distance + Vector3::new(0.0, 0.0, 0.01), walls)
+        });
+        let lifting_away_checks = lifting_away
+            .as_ref()
+            .map(|(offset, walls)| (*offset, Both(&holding, walls)));
         let mut distances = vec![p.lift_out];
         if p.lift_out > 0.0 {
             distances.push(0.0);
@@ -1383,20 +1485,37 @@ impl PickPlanner {
             .iter()
             .flat_map(|&d| heights.iter().map(move |&h| (d, h)))
             .collect();
-        let lift_line = tries.into_iter().find_map(|(d, height)| {
-            let out = grasp * Translation3::new(0.0, 0.0, -d);
-            let rise = (height - (out.translation.z - grasp.translation.z)).max(0.0);
-            let lifted = Translation3::new(0.0, 0.0, rise) * out;
-            let mut line = if d > 0.0 {
-                self.straight(&q_grasp, &grasp, &out, &holding_static)?;
-                self.straight(&q_grasp, &grasp, &out, &lifting)?
-            } else {
-                Vec::new()
-            };
-            let q_out = line.last().copied().unwrap_or(q_grasp);
-            line.extend(self.straight(&q_out, &out, &lifted, &lifting)?);
-            Some((line, d > 0.0))
+        let lift_away = lifting_away_checks.as_ref().and_then(|(offset, validity)| {
+            let out = Translation3::from(*offset) * grasp;
+            let line = self.straight(&q_grasp, &grasp, &out, validity)?;
+            let q_out = *line.last()?;
+            heights.iter().find_map(|&height| {
+                let lifted = Translation3::new(0.0, 0.0, height - offset.z) * out;
+                let mut line = line.clone();
+                line.extend(self.straight(&q_out, &out, &lifted, validity)?);
+                Some(line)
+            })
         });
+        // Beside a wall only the way away from it: straight up, the parcel as reaching the
+        // wall starts in it.
+        let lift_line = if lifting_away_checks.is_some() {
+            lift_away.map(|line| (line, false))
+        } else {
+            tries.into_iter().find_map(|(d, height)| {
+                let out = grasp * Translation3::new(0.0, 0.0, -d);
+                let rise = (height - (out.translation.z - grasp.translation.z)).max(0.0);
+                let lifted = Translation3::new(0.0, 0.0, rise) * out;
+                let mut line = if d > 0.0 {
+                    self.straight(&q_grasp, &grasp, &out, &holding_static)?;
+                    self.straight(&q_grasp, &grasp, &out, &lifting)?
+                } else {
+                    Vec::new()
+                };
+                let q_out = line.last().copied().unwrap_or(q_grasp);
+                line.extend(self.straight(&q_out, &out, &lifted, &lifting)?);
+                Some((line, d > 0.0))
+            })
+        };
         let out = grasp * Translation3::new(0.0, 0.0, -p.lift_out);
         let lifted = Translation3::new(
             0.0,
@@ -1584,7 +1703,9 @@ impl PickPlanner {
         // Blended, the lift is checked as it was planned: moved out along the cup's axis also
         // as the largest parcel against the walls, straight up at its estimated sizes.
         let lift_out_validity = Both(&lifting, &holding_static);
-        let lift_validity: &dyn StateValidity = if lifted_out {
+        let lift_validity: &dyn StateValidity = if let Some((_, away)) = &lifting_away_checks {
+            away
+        } else if lifted_out {
             &lift_out_validity
         } else {
             &lifting

@@ -13,6 +13,29 @@ use kiste_planner::{PickParams, distance, max_abs_diff};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
+/// The cell's suction lance (`configs/parcel-cell.ron`): the wrist stays above the container.
+fn lance() -> ToolGeometry {
+    kiste_collision_model::ToolConfig {
+        tcp: kiste_scene::PoseConfig::from_xyz([0.0, 0.0, 0.9]),
+        parts: vec![
+            kiste_collision_model::ToolPart {
+                name: "lance".to_owned(),
+                radius: 0.035,
+                from: 0.0,
+                to: 0.85,
+            },
+            kiste_collision_model::ToolPart {
+                name: "suction cup".to_owned(),
+                radius: 0.03,
+                from: 0.85,
+                to: 0.9,
+            },
+        ],
+    }
+    .build("tool")
+    .unwrap()
+}
+
 fn scene_file() -> PathBuf {
     PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -453,26 +476,7 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
 fn a_parcel_beside_a_wall_is_lifted_at_its_body_and_a_low_one_over_the_rim() {
     use kiste_interfaces::picking::CollisionBox;
     use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-    // The cell's suction lance: the wrist stays above the container.
-    let lance = kiste_collision_model::ToolConfig {
-        tcp: kiste_scene::PoseConfig::from_xyz([0.0, 0.0, 0.9]),
-        parts: vec![
-            kiste_collision_model::ToolPart {
-                name: "lance".to_owned(),
-                radius: 0.035,
-                from: 0.0,
-                to: 0.85,
-            },
-            kiste_collision_model::ToolPart {
-                name: "suction cup".to_owned(),
-                radius: 0.03,
-                from: 0.85,
-                to: 0.9,
-            },
-        ],
-    }
-    .build("tool")
-    .unwrap();
+    let lance = lance();
     let desc = kiste_scene::CellDescription::load(&PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../configs/cells/reference-cell.ron"
@@ -562,6 +566,83 @@ fn a_parcel_beside_a_wall_is_lifted_at_its_body_and_a_low_one_over_the_rim() {
         "the lift ends at {lifted:.3} m: the parcel's bottom {:.3} m",
         lifted - depth
     );
+}
+
+#[test]
+fn a_parcel_seen_within_the_wall_clearance_is_moved_off_the_wall_before_it_is_lifted() {
+    use kiste_interfaces::picking::{CollisionBox, PickSegment};
+    use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+    let desc = kiste_scene::CellDescription::load(&PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/cells/reference-cell.ron"
+    )))
+    .unwrap();
+    // A 14 x 30 cm flat top at 0.45 m whose points end 1 cm from the container's +x wall
+    // (inner x up to 0.6 m): with 2.5 cm of wall clearance the parcel may reach the wall.
+    let plan_at = |x_max: f64, params: PickParams| {
+        let mut planner = kiste_planner::PickPlanner::for_cell(&desc, lance(), params).unwrap();
+        let boxes: Vec<CollisionBox> = (0..7)
+            .map(|i| {
+                let x0 = x_max - 0.14 + 0.02 * i as f64;
+                CollisionBox {
+                    min: [x0, -0.15, 0.02],
+                    max: [x0 + 0.02, 0.15, 0.45],
+                }
+            })
+            .collect();
+        planner.set_snapshot_boxes(&boxes);
+        let container = *planner.world().container_pose();
+        let down = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI);
+        let grasp =
+            container * Isometry3::from_parts(Translation3::new(x_max - 0.07, 0.0, 0.45), down);
+        let candidate = GraspCandidate {
+            pose: kiste_scene::component::pose_to_msg(&grasp),
+            ..GraspCandidate::default()
+        };
+        let scan = planner.params().scan_pose;
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let plan = planner.plan(
+            &scan,
+            &[candidate],
+            Instant::now() + Duration::from_secs(20),
+            &mut rng,
+        );
+        let plan = plan.unwrap_or_else(|f| panic!("the parcel lifts: {:?}", f.reasons));
+        // The TCP of the lift's waypoints, in the container frame.
+        let robot = planner.robot();
+        let lift: Vec<Point3<f64>> = plan
+            .waypoints
+            .iter()
+            .filter(|w| w.segment == PickSegment::Transfer as u32)
+            .map(|w| container.inverse() * Point3::from(robot.tcp(&w.position).translation.vector))
+            .take_while(|t| t.z < 1.0)
+            .collect();
+        (lift, x_max - 0.07)
+    };
+    let clearance = PickParams {
+        wall_clearance: 0.025,
+        ..PickParams::default()
+    };
+    let (lift, x) = plan_at(0.59, clearance.clone());
+    // Off the wall first — by the clearance less the gap seen (1 cm, the estimate 5 mm in),
+    // and 1 cm more — and straight up from there.
+    let off = x - lift.last().unwrap().x;
+    assert!(
+        off > 0.025 - 0.015 + 0.01 - 1e-3,
+        "moved {off:.4} m off the wall: {lift:?}"
+    );
+    let rising: Vec<&Point3<f64>> = lift.iter().filter(|t| t.z > 0.5).collect();
+    assert!(rising.len() >= 2, "{lift:?}");
+    assert!(
+        rising.iter().all(|t| (t.x - rising[0].x).abs() < 1e-3),
+        "straight up once off the wall: {lift:?}"
+    );
+    // 4 cm from the wall the parcel is lifted straight up at once.
+    let (lift, x) = plan_at(0.56, clearance);
+    assert!(lift.iter().all(|t| (t.x - x).abs() < 1e-3), "{lift:?}");
+    // Without a clearance the parcel 1 cm from the wall goes straight up too.
+    let (lift, x) = plan_at(0.59, PickParams::default());
+    assert!(lift.iter().all(|t| (t.x - x).abs() < 1e-3), "{lift:?}");
 }
 
 #[test]
