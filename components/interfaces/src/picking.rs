@@ -221,7 +221,8 @@ pub struct PlanRequest {
     /// Ranked candidates to skip (already failed in this pick).
     pub skip: u32,
     /// 1: plan for `grasp` only (an operator's choice, the semi-automatic mode) instead of
-    /// the ranked list; 0: use the list.
+    /// the ranked list; 0: use the list. In a reconnection, 1: `grasp` is the grasp of the
+    /// plan being rejoined (a planner that lost the plan makes it again from it).
     pub grasp_given: u32,
     /// The grasp to plan for when `grasp_given` is 1.
     pub grasp: GraspCandidate,

@@ -39,7 +39,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::execution::ExecutionConfig;
 use crate::path::path_length;
-use crate::pick::{PickParams, PickPlan, PickPlanner, ReconnectFailure};
+use crate::pick::{PickParams, PickPlan, PickPlanner, ReconnectFailure, Rejoin};
 use crate::rrt::RrtParams;
 
 /// Configuration of the `planner` component.
@@ -466,7 +466,38 @@ impl RequestHandler {
                     .position(|p| p.request_id == req.plan_request_id)
             })
             .flatten();
-        if req.plan_request_id != 0 && stored.is_none() {
+        let budget = req.budget_s.min(self.max_budget_s);
+        let deadline = Instant::now() + Duration::from_secs_f64(budget);
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ req.request_id);
+        // A plan not kept here (the planner restarted) is made again for the grasp the
+        // request carries, against the newest snapshot (the one it was made with, unless the
+        // cell scanned since): the held parcel is known from it again.
+        let remade = if req.plan_request_id != 0 && stored.is_none() && req.grasp_given == 1 {
+            let scan = self.planner.params().scan_pose;
+            match self.planner.plan(&scan, &[req.grasp], deadline, &mut rng) {
+                Ok(plan) => {
+                    tracing::warn!(
+                        request = req.request_id,
+                        plan = req.plan_request_id,
+                        "reconnection to a plan not kept here (the planner restarted?): made \
+                         again for its grasp, checked with every check of the segment"
+                    );
+                    Some(plan)
+                }
+                Err(f) => {
+                    tracing::warn!(
+                        request = req.request_id,
+                        plan = req.plan_request_id,
+                        reasons = ?f.reasons,
+                        "reconnection to a plan not kept here: not made again for its grasp"
+                    );
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        if req.plan_request_id != 0 && stored.is_none() && remade.is_none() {
             tracing::warn!(
                 request = req.request_id,
                 plan = req.plan_request_id,
@@ -490,13 +521,14 @@ impl RequestHandler {
             // Applied before, so valid.
             let _ = self.planner.set_snapshot(&s.header, &s.boxes);
         }
-        let budget = req.budget_s.min(self.max_budget_s);
-        let deadline = Instant::now() + Duration::from_secs_f64(budget);
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ req.request_id);
-        let plan = stored.map(|i| &self.recent[i].plan);
+        let rejoin = match (stored, &remade) {
+            (Some(i), _) => Rejoin::Plan(&self.recent[i].plan),
+            (None, Some(plan)) => Rejoin::Remade(plan),
+            (None, None) => Rejoin::Nothing,
+        };
         let result = self
             .planner
-            .reconnect(plan, &req.start, &req.goal, segment, deadline, &mut rng);
+            .reconnect(rejoin, &req.start, &req.goal, segment, deadline, &mut rng);
         if swap && let Some(s) = &current {
             let _ = self.planner.set_snapshot(&s.header, &s.boxes);
         }

@@ -56,7 +56,7 @@ pub use component::{PlannerComponent, PlannerConfig};
 pub use path::{
     ShortcutStats, densify, path_free, path_length, remove_redundant, shortcut, simplify_collinear,
 };
-pub use pick::{CandidateFailure, Checker, PickFailure, PickParams, PickPlan, PickPlanner};
+pub use pick::{CandidateFailure, Checker, PickFailure, PickParams, PickPlan, PickPlanner, Rejoin};
 pub use rrt::{RrtError, RrtParams, RrtPath, rrt_connect};
 pub use space::{
     Bounds, DOF, StateValidity, distance, intervals, lerp, max_abs_diff, motion_free_by_sampling,

@@ -210,6 +210,21 @@ pub enum CheckWorld {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PartCheck(pub Vec<(CheckWorld, Query)>);
 
+/// What a way back onto a lost path is checked with ([`PickPlanner::reconnect`]).
+#[derive(Debug, Clone, Copy)]
+pub enum Rejoin<'a> {
+    /// The plan the robot was following: the goal is one of its waypoints, and the way is
+    /// checked as the goal's part of the plan was.
+    Plan(&'a PickPlan),
+    /// A plan made again for the same grasp against the same snapshot, the original lost (the
+    /// planner restarted): its free-space paths differ from the one the robot followed, so
+    /// the way is checked with every check of the goal's segment.
+    Remade(&'a PickPlan),
+    /// No plan (a motion the sequencer made itself): the empty gripper with the padding
+    /// against the whole snapshot.
+    Nothing,
+}
+
 /// Why no way back onto a path was found ([`PickPlanner::reconnect`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ReconnectFailure {
@@ -1054,22 +1069,20 @@ impl PickPlanner {
         })
     }
 
-    /// A checked way from `from`, where the robot stopped off `plan`'s line, back to its
+    /// A checked way from `from`, where the robot stopped off a plan's line, back to its
     /// waypoint `goal` in `segment`: with the checks of the goal's part of the plan (held
     /// parcel, cleared columns, padding), against the snapshot the plan was made with (the
     /// planner's current one: the caller restores it). The straight joint-space line if that
     /// is free, else RRT-Connect with shortcutting. Returns the waypoints after `from`, the
-    /// last one `goal`.
+    /// last one `goal`. See [`Rejoin`] for a plan made again and for none.
     ///
-    /// Without a plan (`None`: a motion the sequencer made itself, or a plan lost with a
-    /// restart of the planner) the check is the empty gripper with the padding against the
-    /// whole snapshot, which refuses a way back into a grasped parcel's column: carrying, a
-    /// plan is needed.
+    /// Without a plan the check refuses a way back into a grasped parcel's column: carrying,
+    /// a plan is needed.
     ///
     /// A stop within the padding of an obstacle is planned from without the padding.
     pub fn reconnect(
         &self,
-        plan: Option<&PickPlan>,
+        rejoin: Rejoin<'_>,
         from: &Joints,
         goal: &Joints,
         segment: PickSegment,
@@ -1077,15 +1090,8 @@ impl PickPlanner {
         rng: &mut ChaCha8Rng,
     ) -> Result<Vec<Joints>, ReconnectFailure> {
         let p = &self.params;
-        let fallback = PartCheck(vec![(
-            CheckWorld::Snapshot,
-            Query {
-                padding: p.padding,
-                ..Query::default()
-            },
-        )]);
-        let checks = match plan {
-            Some(plan) => {
+        let checks = match rejoin {
+            Rejoin::Plan(plan) => {
                 let k = plan
                     .waypoints
                     .iter()
@@ -1094,9 +1100,35 @@ impl PickPlanner {
                 plan.waypoint_parts
                     .get(k)
                     .and_then(|&part| plan.part_checks.get(part))
+                    .cloned()
                     .ok_or(ReconnectFailure::UnknownGoal)?
             }
-            None => &fallback,
+            Rejoin::Remade(plan) => {
+                let mut parts: Vec<usize> = plan
+                    .waypoints
+                    .iter()
+                    .zip(&plan.waypoint_parts)
+                    .filter(|(w, _)| w.segment == segment as u32)
+                    .map(|(_, &part)| part)
+                    .collect();
+                parts.dedup();
+                let all: Vec<(CheckWorld, Query)> = parts
+                    .iter()
+                    .filter_map(|&part| plan.part_checks.get(part))
+                    .flat_map(|c| c.0.iter().cloned())
+                    .collect();
+                if all.is_empty() {
+                    return Err(ReconnectFailure::UnknownGoal);
+                }
+                PartCheck(all)
+            }
+            Rejoin::Nothing => PartCheck(vec![(
+                CheckWorld::Snapshot,
+                Query {
+                    padding: p.padding,
+                    ..Query::default()
+                },
+            )]),
         };
         let worlds: Vec<Option<CollisionWorld>> = checks
             .0

@@ -317,6 +317,17 @@ fn a_reconnection_is_checked_with_the_plan_it_rejoins() {
         h.handle(&unknown, 0.0).unwrap().0.status,
         PlanStatus::NoPath as u32
     );
+    // With the plan's grasp in the request the plan is made again from it (against the
+    // newest snapshot), and the way back is checked with every check of the transfer.
+    let with_grasp = PlanRequest {
+        request_id: 36,
+        grasp_given: 1,
+        grasp: ph.grasp,
+        ..unknown
+    };
+    let (pr, way) = h.handle(&with_grasp, 0.0).unwrap();
+    assert_eq!(PlanStatus::from_u32(pr.status), Some(PlanStatus::Ok));
+    assert_eq!(way.last().unwrap().position, wps[k].position);
     // With the empty gripper, the line to the scan pose is checked against the newest
     // snapshot.
     let scan = PickParams::default().scan_pose;

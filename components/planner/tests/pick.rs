@@ -737,7 +737,7 @@ fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
     braked[2] += 0.03;
     let way = planner
         .reconnect(
-            Some(&plan),
+            kiste_planner::Rejoin::Plan(&plan),
             &braked,
             &b,
             PickSegment::Transfer,
@@ -754,6 +754,27 @@ fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
         planner.world().clone()
     };
     assert!(free_with(&transfer_world, &plan.transfer_query, &path));
+    // The plan lost (the planner restarted) and made again for its grasp: its free-space
+    // paths may differ, and the way back is checked with every check of the transfer, the
+    // held parcel among them.
+    let remade = planner
+        .plan(&scan, &[plan.grasp], deadline(), &mut rng)
+        .unwrap_or_else(|f| panic!("not made again: {:?}", f.reasons));
+    let way = planner
+        .reconnect(
+            kiste_planner::Rejoin::Remade(&remade),
+            &braked,
+            &b,
+            PickSegment::Transfer,
+            deadline(),
+            &mut rng,
+        )
+        .unwrap();
+    assert_eq!(*way.last().unwrap(), b);
+    let mut path = vec![braked];
+    path.extend_from_slice(&way);
+    assert!(free_with(&transfer_world, &remade.transfer_query, &path));
+    assert_eq!(remade.transfer_query, plan.transfer_query);
 
     // From over the drop-off back down into the container to the grasp's final approach: the
     // straight joint-space line sweeps the lance through the container, so the way goes
@@ -779,7 +800,7 @@ fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
     );
     let way = planner
         .reconnect(
-            Some(&plan),
+            kiste_planner::Rejoin::Plan(&plan),
             &over_drop,
             &goal,
             PickSegment::Approach,
@@ -798,7 +819,7 @@ fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
     let retreat_goal = wps.last().unwrap().position;
     assert_eq!(
         planner.reconnect(
-            Some(&plan),
+            kiste_planner::Rejoin::Plan(&plan),
             &braked,
             &retreat_goal,
             PickSegment::Transfer,
@@ -810,7 +831,7 @@ fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
     let q_grasp = wps[approach_end].position;
     assert_eq!(
         planner.reconnect(
-            Some(&plan),
+            kiste_planner::Rejoin::Plan(&plan),
             &q_grasp,
             &retreat_goal,
             PickSegment::Retreat,
@@ -823,7 +844,7 @@ fn a_way_back_onto_a_plan_is_checked_as_the_part_it_rejoins() {
     // snapshot, padded.
     let way = planner
         .reconnect(
-            None,
+            kiste_planner::Rejoin::Nothing,
             &over_drop,
             &scan,
             PickSegment::Retreat,

@@ -1183,6 +1183,11 @@ impl Sequencer {
                 Motion::Transfer => (PickSegment::Transfer, self.plan_request),
                 Motion::Retreat => (PickSegment::Retreat, self.plan_request),
             };
+            // The plan's grasp goes with the request: a planner that restarted since, and
+            // lost the plan, makes it again from the grasp (it needs the held parcel).
+            let grasp = (plan_request_id != 0)
+                .then(|| self.attempt.map(|a| a.grasp))
+                .flatten();
             let request = PlanRequest {
                 stamp_ns: now,
                 request_id: self.id(),
@@ -1192,6 +1197,8 @@ impl Sequencer {
                 segment: segment as u32,
                 plan_request_id,
                 goal,
+                grasp_given: u32::from(grasp.is_some()),
+                grasp: grasp.unwrap_or_default(),
                 ..PlanRequest::default()
             };
             self.out.plan_request = Some(request);
@@ -1200,7 +1207,18 @@ impl Sequencer {
             return;
         };
         let Some((header, wps)) = self.plan.take() else {
-            self.phase = keep(Some(request));
+            // No answer: a planner killed with the request in hand never gives one (its
+            // restarted process did not see it). Asked again after `timeouts.plan`, until the
+            // motion's time-out.
+            if now.saturating_sub(request.stamp_ns) > (self.config.timeouts.plan * 1e9) as u64 {
+                tracing::info!(
+                    request = request.request_id,
+                    "no answer about the way back in time: asked again"
+                );
+                self.phase = keep(None);
+            } else {
+                self.phase = keep(Some(request));
+            }
             return;
         };
         if PlanStatus::from_u32(header.status) != Some(PlanStatus::Ok) || header.waypoints == 0 {

@@ -703,6 +703,23 @@ fn a_path_lost_while_carrying_is_resumed_over_the_planners_way_back() {
         ),
         "the way back to the waypoint it was heading for, checked as the transfer was"
     );
+    // With the plan's grasp: a planner that lost the plan makes it again from it.
+    assert_eq!((r.grasp_given, r.grasp.id), (1, 40));
+    assert_eq!(c.paths.len(), paths);
+    // No answer (the planner was killed with the request in hand): asked again after the
+    // plan time-out, under a new id, nothing sent meanwhile.
+    let asked = c.requests.len();
+    c.step((config().timeouts.plan * 1e3) as u64 * MS / 2);
+    assert_eq!(c.requests.len(), asked);
+    c.step((config().timeouts.plan * 1e3) as u64 * MS / 2 + 12 * MS);
+    c.step(12 * MS);
+    let again = *c.requests.last().unwrap();
+    assert_eq!(c.requests.len(), asked + 1, "asked again");
+    assert!(again.request_id > r.request_id);
+    assert_eq!(
+        (again.kind, again.goal, again.grasp_given),
+        (r.kind, r.goal, 1)
+    );
     assert_eq!(c.paths.len(), paths);
     // The straight line is blocked: the planner's way has a detour.
     let detour: Joints = [-0.8, -1.4, 1.5, 0.0, 1.2, 0.0];
