@@ -22,8 +22,9 @@
 //! blended one, which curves, the line leaves the checked trajectory, by centimetres at the
 //! tool when the robot is fast — measured in the cell: a generator killed while the lance went
 //! down beside the container's wall braked it into the wall. So every few cycles the line to
-//! where the robot would come to rest is checked too, and so is the straight line from there
-//! to the waypoint the run was heading for (how the sequencer resends a lost path).
+//! where the robot would come to rest is checked too, besides the straight line from the
+//! set-point to the waypoint the run was heading for (how the sequencer resends a lost path,
+//! planned around whatever blocks it).
 //!
 //! ```
 //! use kiste_planner::StateValidity;
@@ -67,8 +68,8 @@ use crate::space::StateValidity;
 const MAX_RUN_S: f64 = 120.0;
 
 /// Every this many cycles of a blended run, the braking line from the set-point and the
-/// straight line from where the robot stops to the waypoint it heads for (how a lost path is
-/// resent) are checked too.
+/// straight line from the set-point to the waypoint it heads for (how a lost path is resent)
+/// are checked too.
 const RESUME_CHECK_EVERY: usize = 4;
 
 /// The braking distance checked is this much longer than the model's (the model steps the

@@ -442,7 +442,7 @@ struct AwayFromWalls<'a> {
     start: Vector3<f64>,
     away: Vector3<f64>,
     distance: f64,
-    near: Checker<'a>,
+    near: &'a Checker<'a>,
     far: Checker<'a>,
 }
 
@@ -1469,27 +1469,23 @@ impl PickPlanner {
         // moved away from those walls by the clearance and 1 cm more (1 cm up too), checked
         // as seen, and lifted from there as reaching the walls.
         let away = self.away_from_walls(&grasp, &est.lift_static, p.wall_clearance);
-        let grown = HeldParcel {
-            size: est.lift_static.size
-                + Vector3::new(2.0 * p.wall_clearance, 2.0 * p.wall_clearance, 0.0),
-            ..est.lift_static
-        };
-        let walls_grown = Checker {
-            robot: &self.robot,
-            world: &static_world,
-            query: Query::holding(grown),
-        };
         let lifting_away = away.map(|(direction, distance)| {
+            let grown = HeldParcel {
+                size: est.lift_static.size
+                    + Vector3::new(2.0 * p.wall_clearance, 2.0 * p.wall_clearance, 0.0),
+                ..est.lift_static
+            };
             let walls = AwayFromWalls {
                 robot: &self.robot,
                 start: grasp.translation.vector,
                 away: direction,
                 distance,
-                near: Checker {
-                    query: Query::holding(est.lift_static),
-                    ..walls_grown
+                near: &holding_walls,
+                far: Checker {
+                    robot: &self.robot,
+                    world: &static_world,
+                    query: Query::holding(grown),
                 },
-                far: Checker { ..walls_grown },
             };
             (direction * distance + Vector3::new(0.0, 0.0, 0.01), walls)
         });
@@ -1827,11 +1823,7 @@ impl PickPlanner {
                         break (sparse, true);
                     }
                     if every <= 2 {
-                        break if free(run) {
-                            (run.to_vec(), true)
-                        } else {
-                            (run.to_vec(), false)
-                        };
+                        break (run.to_vec(), free(run));
                     }
                     every /= 2;
                 }
