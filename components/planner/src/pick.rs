@@ -277,7 +277,8 @@ pub struct PickPlan {
     pub transfer_cleared: bool,
     /// The speed scale the blended runs were checked at: the plan must run at it.
     pub speed_scale: f64,
-    /// Parts of the plan run blended (their blended trajectory was free), and all parts.
+    /// Runs of the plan blended (their blended trajectory was free; a part that cannot be
+    /// blended whole is split into runs from stops), and all runs.
     pub blended_runs: (usize, usize),
     /// The checks of each part of the plan.
     pub part_checks: Vec<PartCheck>,
@@ -299,14 +300,20 @@ pub struct PickFailure {
 /// The grasped parcel as the planner assumes it, from the snapshot boxes under the cup.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeldEstimate {
-    /// For the straight lift out of the pile: the flat top found under the cup, 5 mm
-    /// tolerance for the contacts of a settled pile.
+    /// For the straight lift out of the pile: the flat top found under the cup (less the
+    /// sides of its rectangle that reach over a taller neighbour's column), 5 mm tolerance
+    /// for the contacts of a settled pile.
     pub lift: HeldParcel,
     /// For the straight lift against the static cell (a wall is not pushed aside), and for
     /// the transfer where the carried size is not clear of the walls once lifted: the flat
     /// top grown by how far a box under a face of that tilt can reach beyond it, at most the
     /// carried size.
     pub lift_static: HeldParcel,
+    /// How far the parcel may reach towards the walls: the flat top grown by how far a box
+    /// under a face of that tilt can reach beyond it (not capped by the carried size). A
+    /// parcel leaning against a wall has its top's edge a hand's breadth from the wall and
+    /// its body on it: this decides whether the lift first moves it off the wall.
+    pub wall_reach: HeldParcel,
     /// For the transfer and the place: at least `min_parcel_footprint` around the grasp
     /// point.
     pub carry: HeldParcel,
@@ -314,9 +321,9 @@ pub struct HeldEstimate {
     /// obstacle for the gripper on the final approach and for the parcel on the lift; every
     /// other box is.
     pub own: Vec<usize>,
-    /// Indices of the snapshot boxes within the largest footprint around the grasp point
-    /// whose tops lie below the grasped face's plane (by more than `surface_tolerance`):
-    /// lower neighbours and the parcel's own sides. Lifted straight up, the parcel moves
+    /// Indices of the snapshot boxes within the largest footprint around the grasp point, or
+    /// under the lift's flat top, whose tops lie below the grasped face's plane (by more than
+    /// `surface_tolerance`): lower neighbours and the parcel's own sides. Lifted straight up, the parcel moves
     /// away from them, so the lift is checked without them too.
     pub below: Vec<usize>,
     /// Indices of the snapshot boxes within `lift_guard` of a box of the flat top and above
@@ -325,6 +332,10 @@ pub struct HeldEstimate {
     /// with any, the lift is refused (a taller neighbour may rest on the parcel's hidden
     /// edge, take it first; or the parcel reaches further than its estimate).
     pub above: Vec<usize>,
+    /// How far the parcel must rise straight up from the grasp (m) before its carried size
+    /// clears every snapshot box its footprint overlaps, its own column's too (the padding
+    /// above their tops): lifted less, the transfer starts in a box.
+    pub clear_rise: f64,
 }
 
 /// Who chose a grasp, and so what the planner may assume about it.
@@ -407,6 +418,104 @@ impl Rectangle {
             half: [0.0; 2],
         })
     }
+
+    /// `p` in the rectangle's own frame (its centre at the origin, its sides along the axes).
+    fn local(&self, p: [f64; 2]) -> [f64; 2] {
+        let (sin, cos) = self.angle.sin_cos();
+        let d = [p[0] - self.centre[0], p[1] - self.centre[1]];
+        [cos * d[0] + sin * d[1], -sin * d[0] + cos * d[1]]
+    }
+
+    /// The extent of the axis-aligned box `lo`..`hi` along the rectangle's two sides, in the
+    /// rectangle's frame.
+    fn local_extent(&self, lo: [f64; 2], hi: [f64; 2]) -> ([f64; 2], [f64; 2]) {
+        let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for c in [
+            [lo[0], lo[1]],
+            [hi[0], lo[1]],
+            [lo[0], hi[1]],
+            [hi[0], hi[1]],
+        ] {
+            let u = self.local(c);
+            for k in 0..2 {
+                min[k] = min[k].min(u[k]);
+                max[k] = max[k].max(u[k]);
+            }
+        }
+        (min, max)
+    }
+
+    /// Whether the rectangle, shrunk by `shrink` on every side, overlaps the axis-aligned box
+    /// `lo`..`hi` (separating axes: the box's two and the rectangle's two).
+    fn overlaps(&self, shrink: f64, lo: [f64; 2], hi: [f64; 2]) -> bool {
+        let half = [self.half[0] - shrink, self.half[1] - shrink];
+        if half[0] <= 0.0 || half[1] <= 0.0 {
+            return false;
+        }
+        let (min, max) = self.local_extent(lo, hi);
+        // Touching (to rounding) is not overlapping: a cut leaves the side exactly there.
+        const TOUCH: f64 = 1e-9;
+        if (0..2).any(|k| min[k] >= half[k] - TOUCH || max[k] <= -half[k] + TOUCH) {
+            return false;
+        }
+        let (sin, cos) = self.angle.sin_cos();
+        let reach = [
+            half[0] * cos.abs() + half[1] * sin.abs(),
+            half[0] * sin.abs() + half[1] * cos.abs(),
+        ];
+        (0..2).all(|k| {
+            lo[k] < self.centre[k] + reach[k] - TOUCH && hi[k] > self.centre[k] - reach[k] + TOUCH
+        })
+    }
+
+    /// The largest rectangle left by moving one of its sides in until, shrunk by `shrink`,
+    /// it no longer overlaps the box `lo`..`hi`, keeping `keep` (and `keep_radius` around it
+    /// along the sides) clear of the box and at least `least` of each side. `None` if no side
+    /// can be moved so.
+    fn cut_away(
+        &self,
+        shrink: f64,
+        lo: [f64; 2],
+        hi: [f64; 2],
+        keep: [f64; 2],
+        keep_radius: f64,
+        least: f64,
+    ) -> Option<Rectangle> {
+        let (min, max) = self.local_extent(lo, hi);
+        let k = self.local(keep);
+        let (sin, cos) = self.angle.sin_cos();
+        let mut best: Option<(f64, Rectangle)> = None;
+        for axis in 0..2 {
+            // (new low side, new high side) along `axis`: the high side moved down to the
+            // box's near face, or the low side up to its far face.
+            let (a, b) = (-self.half[axis], self.half[axis]);
+            for (a, b, ok) in [
+                (a, min[axis] + shrink, k[axis] + keep_radius <= min[axis]),
+                (max[axis] - shrink, b, k[axis] - keep_radius >= max[axis]),
+            ] {
+                if !ok || b - a < least + 2.0 * shrink || b - a >= 2.0 * self.half[axis] {
+                    continue;
+                }
+                let mut half = self.half;
+                half[axis] = (b - a) / 2.0;
+                let mut shift = [0.0; 2];
+                shift[axis] = (a + b) / 2.0;
+                let r = Rectangle {
+                    centre: [
+                        self.centre[0] + cos * shift[0] - sin * shift[1],
+                        self.centre[1] + sin * shift[0] + cos * shift[1],
+                    ],
+                    angle: self.angle,
+                    half,
+                };
+                let area = half[0] * half[1];
+                if best.is_none_or(|(best, _)| area > best) {
+                    best = Some((area, r));
+                }
+            }
+        }
+        best.map(|(_, r)| r)
+    }
 }
 
 /// Free only where every check is.
@@ -455,6 +564,104 @@ impl StateValidity for AwayFromWalls<'_> {
             self.near.is_free(q)
         }
     }
+}
+
+/// How often a run that cannot be blended whole is split in two (at most 2^this pieces).
+const MAX_SPLITS: usize = 3;
+
+/// Every `every`-th waypoint of `run`, and its last.
+fn thinned(run: &[Joints], every: usize) -> Vec<Joints> {
+    run.iter()
+        .enumerate()
+        .filter(|(i, _)| (i + 1) % every == 0 || i + 1 == run.len())
+        .map(|(_, q)| *q)
+        .collect()
+}
+
+/// How the generator runs `run` from a stop at `from`: pieces of waypoints, each blended
+/// (`true`, ending in a stop) or stopping at each waypoint (`false`). The run is tried
+/// blended through every `every`-th of its waypoints, then every half as many (slower: a
+/// run refused because a stop on the way would brake into a neighbour is often free a
+/// little slower), then through all; if `free` refuses each, it is split at its middle
+/// waypoint into two runs from a stop there, at most `splits` times over, before it stops
+/// at each waypoint (stopping at all 30 waypoints of a lift took 8 s).
+fn blended_pieces(
+    from: &Joints,
+    run: &[Joints],
+    every: usize,
+    splits: usize,
+    free: &dyn Fn(&Joints, &[Joints]) -> bool,
+) -> Vec<(Vec<Joints>, bool)> {
+    // (A run of one waypoint is a straight joint-space move: the sequencer sends it
+    // stopping, and it was checked as such where it was planned.)
+    if run.len() < 2 {
+        return vec![(run.to_vec(), false)];
+    }
+    let mut sparse_every = every.max(1);
+    loop {
+        let sparse = thinned(run, sparse_every);
+        if sparse.len() >= 2 && sparse.len() < run.len() && free(from, &sparse) {
+            return vec![(sparse, true)];
+        }
+        if sparse_every <= 2 {
+            break;
+        }
+        sparse_every /= 2;
+    }
+    if free(from, run) {
+        return vec![(run.to_vec(), true)];
+    }
+    if splits == 0 || run.len() < 4 {
+        return vec![(run.to_vec(), false)];
+    }
+    let middle = run.len() / 2 - 1;
+    let mut pieces = blended_pieces(from, &run[..=middle], every, splits - 1, free);
+    pieces.extend(blended_pieces(
+        &run[middle],
+        &run[middle + 1..],
+        every,
+        splits - 1,
+        free,
+    ));
+    pieces
+}
+
+/// [`blended_pieces`], with what is left stopping at each waypoint thinned where the straight
+/// joint-space lines between the thinned waypoints are free (`lines`, from the stop before):
+/// a lift out of a narrow pit, where no blend is free, runs through every `every`-th
+/// waypoint, or every half as many, instead of stopping at each of its 3 cm steps.
+fn run_pieces(
+    from: &Joints,
+    run: &[Joints],
+    every: usize,
+    splits: usize,
+    free: &dyn Fn(&Joints, &[Joints]) -> bool,
+    lines: &dyn Fn(&Joints, &[Joints]) -> bool,
+) -> Vec<(Vec<Joints>, bool)> {
+    let stops = |from: &Joints, run: &[Joints]| -> Vec<Joints> {
+        let mut e = every;
+        while e >= 2 {
+            let sparse = thinned(run, e);
+            if sparse.len() < run.len() && lines(from, &sparse) {
+                return sparse;
+            }
+            e /= 2;
+        }
+        run.to_vec()
+    };
+    let pieces = blended_pieces(from, run, every, splits, free);
+    if pieces.iter().all(|(_, blend)| !blend) {
+        return vec![(stops(from, run), false)];
+    }
+    let mut start = *from;
+    pieces
+        .into_iter()
+        .map(|(wps, blend)| {
+            let piece = if blend { wps } else { stops(&start, &wps) };
+            start = *piece.last().unwrap_or(&start);
+            (piece, blend)
+        })
+        .collect()
 }
 
 fn carrying_checker<'a>(
@@ -657,6 +864,46 @@ impl PickPlanner {
         Some(out)
     }
 
+    /// Why the lift from the grasp is refused, for the planner's debug log: the first leg
+    /// (off the walls by `away`'s offset if given, else straight up to `height` above the
+    /// grasp) explained with each of `checks` in turn, then the rise from the walls (with
+    /// `away`'s checker).
+    fn explain_lift(
+        &self,
+        q_grasp: &Joints,
+        grasp: &Isometry3<f64>,
+        away: Option<(Vector3<f64>, &Checker<'_>)>,
+        height: f64,
+        checks: &[(&str, &Checker<'_>)],
+        skip: &[usize],
+    ) -> String {
+        let first = match away {
+            Some((offset, _)) => Translation3::from(offset) * grasp,
+            None => Translation3::new(0.0, 0.0, height) * grasp,
+        };
+        for (name, check) in checks {
+            if let Some(why) = self.explain_straight(q_grasp, grasp, &first, check, skip) {
+                return format!("{name}: {why}");
+            }
+        }
+        if let Some((offset, far)) = away {
+            let Some(q_out) = self.straight(q_grasp, grasp, &first, &AllOf(Vec::new())) else {
+                return "off the walls: no straight line".into();
+            };
+            let q_out = q_out.last().copied().unwrap_or(*q_grasp);
+            let lifted = Translation3::new(0.0, 0.0, height - offset.z) * first;
+            if let Some(why) = self.explain_straight(&q_out, &first, &lifted, far, skip) {
+                return format!("up from the walls, as reaching them: {why}");
+            }
+            for (name, check) in checks.iter().take(1) {
+                if let Some(why) = self.explain_straight(&q_out, &first, &lifted, check, skip) {
+                    return format!("up from the walls, {name}: {why}");
+                }
+            }
+        }
+        "every leg is free on its own (a joint jump or the checks combined)".into()
+    }
+
     /// Why the straight motion [`Self::straight`] from `from` (at `a`) to `b` is refused, for
     /// the planner's debug log: the step, and the IK failure, the joint jump or the contact
     /// (robot part and obstacle). `None` if it is free.
@@ -779,6 +1026,8 @@ impl PickPlanner {
         let mut own = Vec::new();
         let mut below = Vec::new();
         let mut above = Vec::new();
+        let mut taller = Vec::new();
+        let mut lower = Vec::new();
         let (lo, hi) = match seed {
             None => {
                 let s = p.default_parcel_size;
@@ -842,6 +1091,11 @@ impl PickPlanner {
                         && b.min[1] < g.y + hy;
                     if !member[j] && inside && top_off(b) < -tol {
                         below.push(j);
+                    } else if !member[j] && top_off(b) < -tol {
+                        lower.push(j);
+                    }
+                    if !member[j] && inside && top_off(b) > tol {
+                        taller.push(j);
                     }
                 }
                 // Boxes above the grasped face's plane (high enough to rest on the parcel),
@@ -920,18 +1174,47 @@ impl PickPlanner {
             Rectangle::smallest_around(&corners)
         };
         let lift_h = p.lift_depth.min(height);
+        // Loose neighbours reaching `push_margin` over its edge are pushed aside.
+        let shrink = 2.0 * p.snapshot_margin + p.push_margin;
+        // The flat top is no larger than the face between the taller neighbours around it:
+        // the rectangle around an irregular flat top (its boxes grown over a level
+        // neighbour's, or a stray box of the same height) can reach over a taller
+        // neighbour's column, where this parcel's top cannot be, and then every lift
+        // starts in that neighbour. Such a rectangle loses the side facing the neighbour
+        // (the grasp point stays on the face).
+        let mut lift_top = top;
+        for _ in 0..16 {
+            let Some(b) = taller
+                .iter()
+                .map(|&j| &self.boxes[j])
+                .find(|b| lift_top.overlaps(shrink, [b.min[0], b.min[1]], [b.max[0], b.max[1]]))
+            else {
+                break;
+            };
+            match lift_top.cut_away(
+                shrink,
+                [b.min[0], b.min[1]],
+                [b.max[0], b.max[1]],
+                [g.x, g.y],
+                0.0,
+                0.02,
+            ) {
+                Some(r) => lift_top = r,
+                None => break,
+            }
+        }
         let flat_top = |shrink: f64| {
             let centre = container
                 * Isometry3::from_parts(
-                    Translation3::new(top.centre[0], top.centre[1], g.z - lift_h / 2.0),
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), top.angle),
+                    Translation3::new(lift_top.centre[0], lift_top.centre[1], g.z - lift_h / 2.0),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), lift_top.angle),
                 );
             let mut held = HeldParcel::from_poses(
                 grasp,
                 &centre,
                 Vector3::new(
-                    (2.0 * top.half[0] - 2.0 * shrink).max(0.02),
-                    (2.0 * top.half[1] - 2.0 * shrink).max(0.02),
+                    (2.0 * lift_top.half[0] - 2.0 * shrink).max(0.02),
+                    (2.0 * lift_top.half[1] - 2.0 * shrink).max(0.02),
                     lift_h,
                 ),
             );
@@ -939,8 +1222,13 @@ impl PickPlanner {
             held.inflate = -0.005;
             held
         };
-        // Loose neighbours reaching `push_margin` over its edge are pushed aside.
-        let lift = flat_top(2.0 * p.snapshot_margin + p.push_margin);
+        let lift = flat_top(shrink);
+        // A turned flat top's corners reach beyond the largest footprint around the grasp:
+        // lower boxes there are below it too (lifted, the parcel moves away from them).
+        below.extend(lower.into_iter().filter(|&j| {
+            let b = &self.boxes[j];
+            lift_top.overlaps(shrink, [b.min[0], b.min[1]], [b.max[0], b.max[1]])
+        }));
         // Carried, it is at least `min_parcel_footprint` around the grasp point (a coarse
         // snapshot or a tilted top can hide part of the parcel; carrying a parcel larger
         // than assumed into a wall is worse than a detour), at most the largest footprint.
@@ -964,6 +1252,21 @@ impl PickPlanner {
                 Vector3::new(hi[0] - lo[0], hi[1] - lo[1], height),
             )
         };
+        let clear_rise = {
+            let pad = p.padding;
+            let highest = self
+                .boxes
+                .iter()
+                .filter(|b| {
+                    b.max[0] > lo[0] - pad
+                        && b.min[0] < hi[0] + pad
+                        && b.max[1] > lo[1] - pad
+                        && b.min[1] < hi[1] + pad
+                })
+                .map(|b| b.max[2])
+                .fold(floor_z, f64::max);
+            (highest + pad + 0.005 - (g.z - height)).max(0.0)
+        };
         // Against the walls (not pushed aside) the lift takes the parcel as far as it can
         // reach below its flat top: a box lies within its top face's footprint grown by its
         // depth times the sine of the face's tilt (a level face's box stands on its own
@@ -973,34 +1276,37 @@ impl PickPlanner {
         let up = container.rotation.inverse() * (grasp.rotation * -Vector3::z());
         let spread = height * (1.0 - up.z.clamp(-1.0, 1.0).powi(2)).sqrt();
         let reach = [top.half[0] + spread, top.half[1] + spread];
-        let lift_static =
-            if !corners.is_empty() && 4.0 * reach[0] * reach[1] < carry.size.x * carry.size.y {
-                let centre = container
-                    * Isometry3::from_parts(
-                        Translation3::new(top.centre[0], top.centre[1], g.z - height / 2.0),
-                        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), top.angle),
-                    );
-                HeldParcel {
-                    inflate: -0.005,
-                    ..HeldParcel::from_poses(
-                        grasp,
-                        &centre,
-                        Vector3::new(2.0 * reach[0], 2.0 * reach[1], height),
-                    )
-                }
-            } else {
-                HeldParcel {
-                    inflate: -0.005,
-                    ..carry
-                }
-            };
+        let wall_reach = (!corners.is_empty()).then(|| {
+            let centre = container
+                * Isometry3::from_parts(
+                    Translation3::new(top.centre[0], top.centre[1], g.z - height / 2.0),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), top.angle),
+                );
+            HeldParcel {
+                inflate: -0.005,
+                ..HeldParcel::from_poses(
+                    grasp,
+                    &centre,
+                    Vector3::new(2.0 * reach[0], 2.0 * reach[1], height),
+                )
+            }
+        });
+        let lift_static = match wall_reach {
+            Some(r) if 4.0 * reach[0] * reach[1] < carry.size.x * carry.size.y => r,
+            _ => HeldParcel {
+                inflate: -0.005,
+                ..carry
+            },
+        };
         HeldEstimate {
             lift,
             lift_static,
+            wall_reach: wall_reach.unwrap_or(lift_static),
             carry,
             own,
             below,
             above,
+            clear_rise,
         }
     }
 
@@ -1462,13 +1768,15 @@ impl PickPlanner {
             query: Query::holding(est.lift_static),
         };
         let lifting = Both(&holding, &holding_walls);
-        // A top seen within the wall clearance of an inner wall may be the parcel's up to the
-        // wall (the collision model leaves points that close out). Lifted straight up, such a
-        // parcel slides along the wall, and the slightest sway of the motion meets it
-        // (measured: a parcel flush against the back wall met it 0.47 m up). So it is first
+        // A parcel that may reach within the wall clearance of an inner wall may be up
+        // against the wall: its top seen that close (the collision model leaves points that
+        // close out), or its body under a tilted top (`wall_reach`). Lifted straight up, such
+        // a parcel slides along the wall, and the slightest sway of the motion meets it
+        // (measured: a parcel flush against the back wall met it 0.47 m up; one leaning
+        // against the front wall, its top's edge 5 cm from it, 0.73 m up). So it is first
         // moved away from those walls by the clearance and 1 cm more (1 cm up too), checked
         // as seen, and lifted from there as reaching the walls.
-        let away = self.away_from_walls(&grasp, &est.lift_static, p.wall_clearance);
+        let away = self.away_from_walls(&grasp, &est.wall_reach, p.wall_clearance);
         let lifting_away = away.map(|(direction, distance)| {
             let grown = HeldParcel {
                 size: est.lift_static.size
@@ -1509,6 +1817,13 @@ impl PickPlanner {
                 heights.insert(0, clear);
             }
         }
+        // Where the rim is out of reach (a parcel at the container's far side, lifted that
+        // high, takes the flange beyond the arm's reach), at least clear of every box under
+        // the carried parcel: the transfer takes it on from there.
+        let rim_as_high = heights.len() > 1 && heights[0] <= est.clear_rise + 1e-3;
+        if est.clear_rise > p.lift_height + 1e-3 && !rim_as_high {
+            heights.insert(heights.len() - 1, est.clear_rise);
+        }
         let tries: Vec<(f64, f64)> = distances
             .iter()
             .flat_map(|&d| heights.iter().map(move |&h| (d, h)))
@@ -1544,12 +1859,6 @@ impl PickPlanner {
                 Some((line, d > 0.0))
             })
         };
-        let out = grasp * Translation3::new(0.0, 0.0, -p.lift_out);
-        let lifted = Translation3::new(
-            0.0,
-            0.0,
-            (p.lift_height - (out.translation.z - grasp.translation.z)).max(0.0),
-        ) * out;
         let Some((lift_line, lifted_out)) = lift_line else {
             if debug {
                 tracing::debug!(
@@ -1558,12 +1867,14 @@ impl PickPlanner {
                     g = ?(self.world.container_pose().inverse() * Point3::from(grasp.translation.vector)).coords.as_slice(),
                     own = ?own.iter().map(|&k| { let b = &self.boxes[k]; [b.min[0], b.min[1], b.max[0], b.max[1], b.max[2]] }).collect::<Vec<_>>(),
                     "no lift: {}",
-                    self.explain_straight(&q_grasp, &grasp, &out, &holding, &lift_skip)
-                        .or_else(|| {
-                            let q_out = self.straight(&q_grasp, &grasp, &out, &holding)?.pop()?;
-                            self.explain_straight(&q_out, &out, &lifted, &holding, &lift_skip)
-                        })
-                        .unwrap_or_default()
+                    self.explain_lift(
+                        &q_grasp,
+                        &grasp,
+                        lifting_away.as_ref().map(|(offset, walls)| (*offset, &walls.far)),
+                        heights[0],
+                        &[("flat top", &holding), ("against the walls", &holding_walls)],
+                        &lift_skip
+                    )
                 );
             }
             return Err(CandidateFailure::NoLift);
@@ -1775,17 +2086,10 @@ impl PickPlanner {
         // (slower: a run refused because a stop on the way would brake into a neighbour is
         // often free a little slower).
         let thin = (p.blend_spacing / p.cartesian_step).floor().max(1.0) as usize;
-        let thinned = |run: &[Joints], every: usize| -> Vec<Joints> {
-            run.iter()
-                .enumerate()
-                .filter(|(i, _)| (i + 1) % every == 0 || i + 1 == run.len())
-                .map(|(_, q)| *q)
-                .collect()
-        };
         let step = p.rrt.check_step;
         let mut wps: Vec<PlanWaypoint> = Vec::new();
         let mut waypoint_parts: Vec<usize> = Vec::new();
-        let mut blended = 0;
+        let (mut blended, mut runs) = (0, 0);
         let mut push =
             |wps: &mut Vec<PlanWaypoint>, part: usize, seg: PickSegment, q: &Joints, stop: bool| {
                 waypoint_parts.push(part);
@@ -1805,40 +2109,35 @@ impl PickPlanner {
             if k == 2 || k == 5 {
                 push(&mut wps, k, seg, &from, true);
             }
-            let free = |wps: &[Joints]| {
+            let free = |from: &Joints, wps: &[Joints]| {
                 p.execution
-                    .blend_free(validity, &from, wps, step)
+                    .blend_free(validity, from, wps, step)
                     .unwrap_or(false)
             };
-            // (A run of one waypoint is a straight joint-space move: the sequencer sends it
-            // stopping, and it was checked as such where it was planned.)
-            let (chosen, blend): (Vec<Joints>, bool) = if run.len() < 2 {
-                (run.to_vec(), false)
-            } else {
-                // Free-space paths (parts 0, 3, 6) are blended through all their waypoints.
-                let mut every = if matches!(k, 0 | 3 | 6) { 1 } else { thin };
-                loop {
-                    let sparse = thinned(run, every);
-                    if sparse.len() >= 2 && sparse.len() < run.len() && free(&sparse) {
-                        break (sparse, true);
-                    }
-                    if every <= 2 {
-                        break (run.to_vec(), free(run));
-                    }
-                    every /= 2;
-                }
+            // Free-space paths (parts 0, 3, 6) are blended through all their waypoints.
+            let every = if matches!(k, 0 | 3 | 6) { 1 } else { thin };
+            let lines = |from: &Joints, wps: &[Joints]| {
+                std::iter::once(from)
+                    .chain(wps)
+                    .zip(wps)
+                    .all(|(a, b)| validity.motion_free(a, b, step))
             };
-            blended += usize::from(blend);
-            tracing::debug!(
-                candidate = c.id,
-                part = k,
-                waypoints = chosen.len(),
-                of = run.len(),
-                blend,
-                "run assembled"
-            );
-            for (i, q) in chosen.iter().enumerate() {
-                push(&mut wps, k, seg, q, !blend || i + 1 == chosen.len());
+            let pieces = run_pieces(&from, run, every, MAX_SPLITS, &free, &lines);
+            blended += pieces.iter().filter(|(_, blend)| *blend).count();
+            runs += pieces.len();
+            for (chosen, blend) in &pieces {
+                tracing::debug!(
+                    candidate = c.id,
+                    part = k,
+                    waypoints = chosen.len(),
+                    of = run.len(),
+                    pieces = pieces.len(),
+                    blend,
+                    "run assembled"
+                );
+                for (i, q) in chosen.iter().enumerate() {
+                    push(&mut wps, k, seg, q, !blend || i + 1 == chosen.len());
+                }
             }
         }
         if wps.len() > p.max_waypoints {
@@ -1891,7 +2190,7 @@ impl PickPlanner {
             transfer_query: placing.query,
             transfer_cleared,
             speed_scale: p.execution.speed_scale(),
-            blended_runs: (blended, parts.len()),
+            blended_runs: (blended, runs),
             part_checks,
             waypoint_parts,
         })
@@ -1900,7 +2199,7 @@ impl PickPlanner {
 
 #[cfg(test)]
 mod tests {
-    use super::Rectangle;
+    use super::{Rectangle, blended_pieces, run_pieces, thinned};
 
     #[test]
     fn the_smallest_rectangle_around_a_turned_one_is_that_one() {
@@ -1921,5 +2220,95 @@ mod tests {
         assert!((r.half[0] - 0.15).abs() < 1e-3 && (r.half[1] - 0.1).abs() < 1e-3);
         let aligned = Rectangle::smallest_around(&[[0.0, 0.0], [0.3, 0.0], [0.0, 0.2], [0.3, 0.2]]);
         assert!((aligned.half[0] - 0.15).abs() < 1e-9 && aligned.angle == 0.0);
+    }
+
+    #[test]
+    fn a_run_that_cannot_be_blended_whole_is_blended_in_pieces_from_stops() {
+        let run: Vec<[f64; 6]> = (1..=16)
+            .map(|i| [i as f64, 0.0, 0.0, 0.0, 0.0, 0.0])
+            .collect();
+        let start = [0.0; 6];
+        let flatten = |pieces: &[(Vec<[f64; 6]>, bool)]| -> Vec<[f64; 6]> {
+            pieces.iter().flat_map(|(w, _)| w.clone()).collect()
+        };
+        // Blendable only over at most 4 waypoints: four pieces of four, each from the stop
+        // that ends the one before.
+        let short = |_: &[f64; 6], w: &[[f64; 6]]| w.len() <= 4;
+        let pieces = blended_pieces(&start, &run, 1, 3, &short);
+        assert_eq!(pieces.len(), 4);
+        assert!(pieces.iter().all(|(w, blend)| *blend && w.len() == 4));
+        assert_eq!(flatten(&pieces), run);
+        // Thinned first: every 5th waypoint and the last, blended in one piece.
+        let pieces = blended_pieces(&start, &run, 5, 3, &short);
+        assert_eq!(pieces.len(), 1);
+        assert_eq!(pieces[0].0, vec![run[4], run[9], run[14], run[15]]);
+        // A piece may only start from a stop at waypoint 8 or later: the first half stops
+        // at each waypoint once the splits are used up, the second is blended.
+        let late = |from: &[f64; 6], _: &[[f64; 6]]| from[0] >= 8.0;
+        let pieces = blended_pieces(&start, &run, 1, 1, &late);
+        assert_eq!(
+            pieces,
+            vec![(run[..8].to_vec(), false), (run[8..].to_vec(), true)]
+        );
+        // Never free: every waypoint a stop, none left out.
+        let never = |_: &[f64; 6], _: &[[f64; 6]]| false;
+        let pieces = blended_pieces(&start, &run, 5, 3, &never);
+        assert!(pieces.iter().all(|(_, blend)| !blend));
+        assert_eq!(flatten(&pieces), run);
+        // ... unless the straight lines between fewer of them are free: a line may span at
+        // most 2 waypoints, so every 2nd waypoint is a stop.
+        let span = |from: &[f64; 6], w: &[[f64; 6]]| {
+            std::iter::once(from)
+                .chain(w)
+                .zip(w)
+                .all(|(a, b)| b[0] - a[0] <= 2.0)
+        };
+        let pieces = run_pieces(&start, &run, 5, 3, &never, &span);
+        assert_eq!(pieces.len(), 1);
+        assert!(!pieces[0].1);
+        assert_eq!(pieces[0].0, thinned(&run, 2));
+        // Where some pieces blend, the others are thinned from the stop before them.
+        let pieces = run_pieces(&start, &run, 4, 1, &late, &span);
+        assert_eq!(
+            pieces,
+            vec![
+                (thinned(&run[..8], 2), false),
+                (thinned(&run[8..], 4), true)
+            ]
+        );
+    }
+
+    #[test]
+    fn a_rectangle_cut_away_from_a_box_keeps_its_largest_part_and_the_point() {
+        // 30 x 20 cm around the origin; a box over its +x, +y corner (4 x 6 cm inside it).
+        let r = Rectangle::aligned([-0.15, -0.1], [0.15, 0.1]);
+        let (lo, hi) = ([0.11, 0.04], [0.2, 0.2]);
+        assert!(r.overlaps(0.0, lo, hi));
+        assert!(!r.overlaps(0.05, lo, hi), "shrunk by 5 cm it stays clear");
+        // Cutting x leaves 26 x 20 cm, cutting y 30 x 14 cm: x is cut.
+        let cut = r.cut_away(0.0, lo, hi, [0.0, 0.0], 0.0, 0.02).unwrap();
+        assert!((cut.half[0] - 0.13).abs() < 1e-9 && (cut.half[1] - 0.1).abs() < 1e-9);
+        assert!((cut.centre[0] + 0.02).abs() < 1e-9 && cut.centre[1].abs() < 1e-9);
+        assert!(!cut.overlaps(0.0, lo, hi));
+        // The point at x 0.12 cannot stay on the x cut's side: y is cut.
+        let cut = r.cut_away(0.0, lo, hi, [0.12, -0.05], 0.0, 0.02).unwrap();
+        assert!((cut.half[0] - 0.15).abs() < 1e-9 && (cut.half[1] - 0.07).abs() < 1e-9);
+        // With a shrink, the cut side lies that far beyond the box, so the shrunk rectangle
+        // ends at it.
+        let cut = r.cut_away(0.01, lo, hi, [0.0, 0.0], 0.0, 0.02).unwrap();
+        assert!((cut.half[0] - 0.135).abs() < 1e-9, "{cut:?}");
+        assert!(!cut.overlaps(0.01, lo, hi) && cut.overlaps(0.0, lo, hi));
+        // A box around the point leaves nothing to cut.
+        assert!(
+            r.cut_away(0.0, [-0.01, -0.2], [0.01, 0.2], [0.0, 0.0], 0.0, 0.02)
+                .is_none()
+        );
+        // A turned rectangle is cut along its own sides.
+        let t = Rectangle { angle: 0.3, ..r };
+        let (lo, hi) = ([0.12, -0.01], [0.3, 0.01]);
+        assert!(t.overlaps(0.0, lo, hi));
+        let cut = t.cut_away(0.0, lo, hi, [0.0, 0.0], 0.0, 0.02).unwrap();
+        assert_eq!(cut.angle, 0.3);
+        assert!(!cut.overlaps(0.0, lo, hi) && cut.half[0] < 0.15, "{cut:?}");
     }
 }

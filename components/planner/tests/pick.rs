@@ -415,12 +415,11 @@ fn a_tilted_top_is_followed_to_its_low_edge_and_lower_neighbours_are_below_it() 
 }
 
 #[test]
-fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
+fn the_flat_top_gives_up_its_side_facing_a_taller_neighbour_unless_that_may_rest_on_it() {
     use kiste_interfaces::picking::CollisionBox;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
     // A 30 x 20 cm flat top at 0.6 m with a taller neighbour in a 4 x 4 cm notch at its
-    // corner (a neighbour reaching over the parcel's edge): the flat top's footprint
-    // overlaps it.
+    // corner: the rectangle around the flat top reaches over the neighbour's column.
     let boxes = [
         CollisionBox {
             min: [-0.15, -0.1, 0.02],
@@ -435,9 +434,9 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
             max: [0.15, 0.1, 0.75],
         },
     ];
-    let plan_with = |push_margin: f64| {
+    let plan_with = |lift_guard: f64| {
         let mut planner = cell_planner(PickParams {
-            push_margin,
+            lift_guard,
             ..PickParams::default()
         });
         planner.set_snapshot_boxes(&boxes);
@@ -447,6 +446,26 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
                 Translation3::new(0.0, 0.0, 0.6),
                 UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
             );
+        // The lift holds the parcel as the flat top less its +x strip beside the neighbour
+        // (cutting +x keeps 26 x 20 cm, cutting +y 30 x 16 cm), the boxes being grown by the
+        // snapshot margin: 2 margins less on each side, and on the cut side ending at the
+        // neighbour's box.
+        let est = planner.estimate_parcel(&grasp);
+        let margin = planner.params().snapshot_margin;
+        assert!(
+            (est.lift.size.x - (0.26 - 2.0 * margin)).abs() < 1e-6
+                && (est.lift.size.y - (0.2 - 4.0 * margin)).abs() < 1e-6,
+            "{:?}",
+            est.lift.size
+        );
+        // Lifted straight up, the carried parcel (40 cm deep under the grasp) clears the
+        // neighbour's top by the padding and 5 mm after 0.75 - (0.6 - 0.4) m and those.
+        let padding = planner.params().padding;
+        assert!(
+            (est.clear_rise - (0.75 + padding + 0.005 - 0.2)).abs() < 1e-9,
+            "{}",
+            est.clear_rise
+        );
         let candidate = GraspCandidate {
             pose: kiste_scene::component::pose_to_msg(&grasp),
             ..GraspCandidate::default()
@@ -460,7 +479,11 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
             &mut rng,
         )
     };
-    let refused = plan_with(0.0).expect_err("the neighbour blocks the lift");
+    plan_with(0.0)
+        .unwrap_or_else(|f| panic!("beside the neighbour, the pick plans: {:?}", f.reasons));
+    // Within the lift guard of the flat top, the neighbour may lie on the parcel's hidden
+    // edge: the strategy's grasp is refused.
+    let refused = plan_with(0.01).expect_err("the neighbour may rest on the parcel");
     assert!(
         matches!(
             refused.reasons[..],
@@ -469,7 +492,6 @@ fn push_margin_lets_the_lift_push_a_neighbour_reaching_over_the_edge_aside() {
         "{:?}",
         refused.reasons
     );
-    plan_with(0.03).unwrap_or_else(|f| panic!("pushed aside, the pick plans: {:?}", f.reasons));
 }
 
 #[test]
@@ -579,22 +601,28 @@ fn a_parcel_seen_within_the_wall_clearance_is_moved_off_the_wall_before_it_is_li
     .unwrap();
     // A 14 x 30 cm flat top at 0.45 m whose points end 1 cm from the container's +x wall
     // (inner x up to 0.6 m): with 2.5 cm of wall clearance the parcel may reach the wall.
-    let plan_at = |x_max: f64, params: PickParams| {
+    // A top rising by `slope` towards the wall is gripped along its normal.
+    // `n` boxes 2 cm wide, gripped `inset` from the top's edge at the wall.
+    let tilted_at = |x_max: f64, n: usize, inset: f64, slope: f64, params: PickParams| {
         let mut planner = kiste_planner::PickPlanner::for_cell(&desc, lance(), params).unwrap();
-        let boxes: Vec<CollisionBox> = (0..7)
+        let x = x_max - inset;
+        let boxes: Vec<CollisionBox> = (0..n)
             .map(|i| {
-                let x0 = x_max - 0.14 + 0.02 * i as f64;
+                let x0 = x_max - 0.02 * n as f64 + 0.02 * i as f64;
+                let high = if slope > 0.0 { x0 + 0.02 } else { x0 };
                 CollisionBox {
                     min: [x0, -0.15, 0.02],
-                    max: [x0 + 0.02, 0.15, 0.45],
+                    max: [x0 + 0.02, 0.15, 0.45 + slope * (high - x)],
                 }
             })
             .collect();
         planner.set_snapshot_boxes(&boxes);
         let container = *planner.world().container_pose();
-        let down = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI);
-        let grasp =
-            container * Isometry3::from_parts(Translation3::new(x_max - 0.07, 0.0, 0.45), down);
+        let normal = Vector3::new(-slope, 0.0, 1.0).normalize();
+        let down = UnitQuaternion::rotation_between(&Vector3::z(), &-normal).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI)
+        });
+        let grasp = container * Isometry3::from_parts(Translation3::new(x, 0.0, 0.45), down);
         let candidate = GraspCandidate {
             pose: kiste_scene::component::pose_to_msg(&grasp),
             ..GraspCandidate::default()
@@ -617,8 +645,9 @@ fn a_parcel_seen_within_the_wall_clearance_is_moved_off_the_wall_before_it_is_li
             .map(|w| container.inverse() * Point3::from(robot.tcp(&w.position).translation.vector))
             .take_while(|t| t.z < 1.0)
             .collect();
-        (lift, x_max - 0.07)
+        (lift, x)
     };
+    let plan_at = |x_max: f64, params: PickParams| tilted_at(x_max, 7, 0.07, 0.0, params);
     let clearance = PickParams {
         wall_clearance: 0.025,
         ..PickParams::default()
@@ -638,8 +667,21 @@ fn a_parcel_seen_within_the_wall_clearance_is_moved_off_the_wall_before_it_is_li
         "straight up once off the wall: {lift:?}"
     );
     // 4 cm from the wall the parcel is lifted straight up at once.
-    let (lift, x) = plan_at(0.56, clearance);
+    let (lift, x) = plan_at(0.56, clearance.clone());
     assert!(lift.iter().all(|t| (t.x - x).abs() < 1e-3), "{lift:?}");
+    // A 20 cm top 5 cm from the wall, gripped 15 cm from that edge, lifts straight up as a
+    // level top...
+    let (lift, x) = tilted_at(0.55, 10, 0.15, 0.0, clearance.clone());
+    assert!(lift.iter().all(|t| (t.x - x).abs() < 1e-3), "{lift:?}");
+    // ... but tilted by 14° (rising towards the wall), the body under it may reach the wall
+    // (the parcel leaning against it), though the carried size (30 cm around the grasp)
+    // does not: off the wall first, by the clearance and 1 cm.
+    let (lift, x) = tilted_at(0.55, 10, 0.15, 0.25, clearance);
+    let off = x - lift.last().unwrap().x;
+    assert!(
+        off > 0.025 + 0.01 - 1e-3,
+        "moved {off:.4} m off the wall: {lift:?}"
+    );
     // Without a clearance the parcel 1 cm from the wall goes straight up too.
     let (lift, x) = plan_at(0.59, PickParams::default());
     assert!(lift.iter().all(|t| (t.x - x).abs() < 1e-3), "{lift:?}");
