@@ -33,8 +33,20 @@ fn unload(
     // An attempt can fail (no vacuum, no path, a stage killed by a test and timing out): allow
     // more failures in a row than the cell's three before operator help, which no one gives
     // here. The report still counts every failure.
-    unload_with(
+    unload_cell(sb, "configs/parcel-cell.ron", name, picks, extra)
+}
+
+/// As [`unload`], for the deployment file `cell` (shaped like `configs/parcel-cell.ron`).
+fn unload_cell(
+    sb: &Sandbox,
+    cell: &str,
+    name: &str,
+    picks: u64,
+    extra: &[&str],
+) -> (serde_json::Value, String, String) {
+    deploy_cell(
         sb,
+        cell,
         name,
         &format!("max_picks: Some({picks}), max_failures: 8, "),
         "",
@@ -51,7 +63,26 @@ fn unload_with(
     scene_fields: &str,
     extra: &[&str],
 ) -> (serde_json::Value, String, String) {
-    let deployment = repo_file("configs/parcel-cell.ron");
+    deploy_cell(
+        sb,
+        "configs/parcel-cell.ron",
+        name,
+        sequencer_fields,
+        scene_fields,
+        extra,
+    )
+}
+
+/// As [`unload_with`], for the deployment file `cell`.
+fn deploy_cell(
+    sb: &Sandbox,
+    cell: &str,
+    name: &str,
+    sequencer_fields: &str,
+    scene_fields: &str,
+    extra: &[&str],
+) -> (serde_json::Value, String, String) {
+    let deployment = repo_file(cell);
     assert!(deployment.matches("49153").count() >= 2);
     let sequencer = "type: \"sequencer\",\n            config: (";
     let scene = "type: \"scene\",\n            config: (";
@@ -164,6 +195,35 @@ fn the_cell_unloads_parcels_to_the_drop_off_without_collisions() {
     for (name, c) in r["components"].as_object().unwrap() {
         assert_eq!(c["restarts"], 0, "{name} restarted: {c}");
     }
+}
+
+/// `configs/parcel-cell-pmd.ron`: the PMD camera on the flange, two frames per scan fused
+/// along the sequencer's scan sweep, instead of the tilting laser.
+#[test]
+fn the_pmd_cell_unloads_parcels_seen_by_the_camera_on_the_flange() {
+    let sb = Sandbox::new("unload-pmd");
+    let (r, stdout, tail) =
+        unload_cell(&sb, "configs/parcel-cell-pmd.ron", "unloadpmd", PICKS, &[]);
+    assert_unloaded(&sb, &r, "unloadpmd", PICKS, &stdout, &tail);
+    // Every cloud the camera sent was two frames, one from each scan pose.
+    let log = |c: &str| {
+        std::fs::read_to_string(sb.run_dir("unloadpmd").join(format!("logs/{c}.log")))
+            .unwrap_or_default()
+    };
+    let sequencer = log("sequencer");
+    let scans = sequencer
+        .lines()
+        .filter(|l| l.contains("StateEntered (Scanning)"))
+        .count();
+    assert!(scans >= PICKS as usize, "{sequencer}");
+    let pmd = &r["components"]["pmd"];
+    assert_eq!(pmd["restarts"], 0, "{pmd:#}");
+    let (triggers, clouds) = (
+        pmd["ports"]["trigger"]["received"].as_u64().unwrap(),
+        pmd["ports"]["cloud"]["sent"].as_u64().unwrap(),
+    );
+    assert!(clouds >= PICKS && triggers == 2 * clouds, "{pmd:#}");
+    assert!(log("vision").contains("grasps found"), "{}", log("vision"));
 }
 
 /// Vision, planner, strategy and collision model are killed with SIGKILL while picks are

@@ -518,8 +518,11 @@ impl Component for PmdCameraComponent {
     }
 
     fn update(&mut self, cx: &Context) -> Result<(), ComponentError> {
-        // A fused series, once started, takes one frame per update until complete.
-        if self.pending.is_empty() && !self.ports.due() {
+        // A fused series, once started, takes one frame per update until complete. Every
+        // trigger is taken, the ones within a series too (one frame per trigger when only
+        // triggers wake the camera; left in the queue, a series' trigger started the next).
+        let due = self.ports.due();
+        if self.pending.is_empty() && !due {
             return Ok(());
         }
         let flange = match self.flange() {

@@ -12,6 +12,13 @@ pub struct SequencerConfig {
     /// Where the robot scans from and where every pick starts (rad). The planner's retreat
     /// ends there too (configure the planner with the same pose).
     pub scan_pose: [f64; 6],
+    /// Further poses a scan takes a frame at, in order, after the one at `scan_pose` (rad);
+    /// the plan then starts at the last. For a sensor on the flange whose frames are fused
+    /// into one cloud (reference 3.1: the PMD camera's low resolution is made up for by
+    /// fusing frames from several poses; configure it to fuse `1 + scan_sweep.len()`
+    /// frames). Each move is checked by the planner like every move to the scan pose.
+    /// Empty (the default): one scan at `scan_pose`.
+    pub scan_sweep: Vec<[f64; 6]>,
     /// Largest joint difference (rad) at which the robot counts as at the scan pose.
     pub scan_pose_tolerance: f64,
     /// Speed scale of the paths to the scan pose, (0, 1]; a plan's paths run at the speed
@@ -56,6 +63,7 @@ impl Default for SequencerConfig {
     fn default() -> Self {
         SequencerConfig {
             scan_pose: [0.0, -1.3, 1.6, 0.0, 1.3, 0.0],
+            scan_sweep: Vec::new(),
             scan_pose_tolerance: 0.01,
             speed_scale: 1.0,
             max_failures: 3,
@@ -171,6 +179,14 @@ impl SequencerConfig {
             if !v.is_finite() {
                 return Err(ConfigError::new(
                     format!("scan_pose[{i}]"),
+                    "must be finite",
+                ));
+            }
+        }
+        for (k, pose) in self.scan_sweep.iter().enumerate() {
+            if let Some(i) = pose.iter().position(|v| !v.is_finite()) {
+                return Err(ConfigError::new(
+                    format!("scan_sweep[{k}][{i}]"),
                     "must be finite",
                 ));
             }

@@ -6,6 +6,8 @@
 //! Idle ─robot seen─▶ ToScanPose ─done, settled─▶ Scanning ─grasp list─▶ Planning
 //!   (ranked list → plan request → plan) ─Ok─▶ Approaching ─done─▶ Gripping (vacuum on)
 //!   ─vacuum ok─▶ Transferring ─done─▶ Releasing (vacuum off) ─▶ Retreating ─done─▶ Scanning …
+//! with `scan_sweep`: a frame at the scan pose, then ─▶ ToScanPose (next sweep pose) ─settled─▶
+//!   a frame there …, Scanning after the last (the plan starts where the sweep ended)
 //! EmptyContainer ─▶ Done          no grasp / no path / timeout ─▶ new scan
 //! no vacuum at the grasp ─▶ back out (Retreating) ─▶ plan the next candidate
 //! vacuum lost while carrying ─▶ finish the transfer, release, retreat ─▶ new scan
@@ -358,6 +360,8 @@ pub struct Sequencer {
     last_failure: PickFailure,
     vacuum_on_ns: u64,
     vacuum_missing_since: Option<u64>,
+    /// The frame of the scan taken next: 0 at the scan pose, then one per `scan_sweep` pose.
+    scan_frame: usize,
     out: Outputs,
 }
 
@@ -387,6 +391,7 @@ impl Sequencer {
             last_failure: PickFailure::None,
             vacuum_on_ns: 0,
             vacuum_missing_since: None,
+            scan_frame: 0,
             out: Outputs::default(),
         })
     }
@@ -576,6 +581,7 @@ impl Sequencer {
 
     /// To the scan pose, or straight to settling when already there.
     fn go_scan(&mut self, now: u64) {
+        self.scan_frame = 0;
         if self.at_scan_pose() {
             let until_ns = now + (self.config.settle_time * 1e9) as u64;
             self.set_phase(Phase::Settling { until_ns }, now);
@@ -588,17 +594,32 @@ impl Sequencer {
         }
     }
 
+    /// Triggers frame `scan_frame` of the scan: at the scan pose the first (a new attempt
+    /// begins), then one at each pose of `scan_sweep`, moving on after each; after the last
+    /// the sequencer waits for vision's answer to the (fused) cloud.
     fn trigger_scan(&mut self, now: u64) {
         let id = self.id();
-        self.counters.scans += 1;
+        let frame = self.scan_frame;
+        if frame == 0 {
+            self.counters.scans += 1;
+            self.new_attempt(now, false, 0);
+            self.scan_list = None;
+            self.scan_ranked = None;
+        }
         self.out.scan = Some(ScanTrigger {
             stamp_ns: now,
             request_id: id,
         });
-        self.new_attempt(now, false, 0);
-        self.scan_list = None;
-        self.scan_ranked = None;
-        self.set_phase(Phase::Scanning { trigger_ns: now }, now);
+        if let Some(&next) = self.config.scan_sweep.get(frame) {
+            self.scan_frame = frame + 1;
+            let to_next = Piece {
+                mode: PathMode::StopAtEach,
+                waypoints: vec![next],
+            };
+            self.start_motion(Motion::ToScan, vec![to_next], now);
+        } else {
+            self.set_phase(Phase::Scanning { trigger_ns: now }, now);
+        }
     }
 
     fn request_plan(&mut self, now: u64, grasp: Option<GraspCandidate>) {

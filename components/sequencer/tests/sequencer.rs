@@ -438,6 +438,71 @@ fn happy_path_runs_every_state_of_the_cycle_and_reports_the_pick() {
 }
 
 #[test]
+fn a_scan_sweep_takes_a_frame_at_each_pose_and_plans_from_the_last() {
+    const SWEEP: [Joints; 2] = [
+        [0.2, -1.3, 1.6, 0.0, 1.3, 0.0],
+        [0.4, -1.3, 1.6, 0.0, 1.3, 0.0],
+    ];
+    let mut c = Cell::new(SequencerConfig {
+        scan_sweep: SWEEP.to_vec(),
+        ..config()
+    });
+    c.robot.position = SCAN;
+    c.step(MS);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 1, "the first frame at the scan pose");
+    for (k, pose) in SWEEP.iter().enumerate() {
+        // On to the next pose, over a line the planner checked.
+        assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+        let r = *c.requests.last().expect("the move is checked");
+        assert_eq!(
+            (r.kind, r.goal, r.plan_request_id),
+            (PlanKind::Reconnect as u32, *pose, 0)
+        );
+        c.reconnect(PlanStatus::Ok, &[*pose]);
+        assert_eq!(positions(&c.last_path().1), [*pose]);
+        c.run_motion(Motion::ToScan);
+        assert_eq!(c.scans.len(), k + 1, "settles before the frame");
+        c.step(400 * MS);
+        assert_eq!(c.scans.len(), k + 2);
+    }
+    assert_eq!(c.seq.state(), SequencerState::Scanning);
+    // A cloud from before the last frame is not the fused one.
+    let early = GraspListHeader {
+        stamp_ns: c.now + 10 * MS,
+        cloud_stamp_ns: c.scans[1].1 + MS,
+        cloud_sequence: 9,
+        status: VisionStatus::Ok as u32,
+        candidates: 5,
+        ..GraspListHeader::default()
+    };
+    c.step_with(
+        20 * MS,
+        Inputs {
+            grasps: Some(&early),
+            ..Inputs::default()
+        },
+    );
+    assert_eq!(c.seq.state(), SequencerState::Scanning);
+    let v = c.vision(VisionStatus::Ok, 5);
+    c.ranked(&v, 3);
+    let r = *c.requests.last().unwrap();
+    assert_eq!(r.kind, PlanKind::Pick as u32);
+    assert_eq!(r.start, SWEEP[1], "planned from where the sweep ended");
+    c.plan(PlanStatus::Ok, 0, &plan_waypoints());
+    assert_eq!(c.seq.state(), SequencerState::Approaching);
+    let starts = c
+        .events
+        .iter()
+        .filter(|e| {
+            e.kind == SequencerEventKind::StateEntered as u32
+                && e.state == SequencerState::Scanning as u32
+        })
+        .count();
+    assert_eq!(starts, 1, "one scan of three frames");
+}
+
+#[test]
 fn empty_container_ends_the_job() {
     let mut c = Cell::new(config());
     c.reach_scan();
@@ -1078,6 +1143,10 @@ fn config_errors_name_the_field() {
         c.validate().unwrap_err().field
     };
     assert_eq!(field(&|c| c.scan_pose[2] = f64::NAN), "scan_pose[2]");
+    assert_eq!(
+        field(&|c| c.scan_sweep = vec![[0.0; 6], [0.0, 0.0, 0.0, f64::INFINITY, 0.0, 0.0]]),
+        "scan_sweep[1][3]"
+    );
     assert_eq!(field(&|c| c.max_failures = 0), "max_failures");
     assert_eq!(field(&|c| c.speed_scale = 1.5), "speed_scale");
     assert_eq!(field(&|c| c.vacuum_build_up = 0.0), "vacuum_build_up");

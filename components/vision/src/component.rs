@@ -103,6 +103,12 @@ pub struct VisionConfig {
     /// A fit from the guess explaining less than this share of the rim model is retried
     /// without the guess (the better one is kept); 0 never retries.
     pub global_retry_below: f64,
+    /// The container is not localised in the clouds but stands at `initial_guess` (a
+    /// `CellPose` or `Pose`): for a sensor that does not see the container's rim, such as
+    /// the PMD camera on the flange looking into it, where a fit to the inner walls alone
+    /// is ambiguous (measured: a fit explaining 13 % of the model put the reference
+    /// container 0.8 m off). The clouds are clipped and searched there.
+    pub fixed_container: bool,
     /// Localisation parameters. The default is the library's with one refined hypothesis,
     /// every third model point in the fine stages and two hypotheses into ICP: about half
     /// the time, the same accuracy on the reference cell's scans from the nominal pose.
@@ -138,6 +144,7 @@ impl Default for VisionConfig {
             threads: 0,
             localise_voxel: 0.012,
             global_retry_below: 0.6,
+            fixed_container: false,
             localise: fast_localise_params(),
         }
     }
@@ -202,6 +209,12 @@ fn check_values(c: &VisionConfig) -> Result<(), ConfigError> {
     }
     if !(0.0..=1.0).contains(&c.global_retry_below) {
         return Err(ConfigError::new("global_retry_below", "must lie in 0..=1"));
+    }
+    if c.fixed_container && c.initial_guess == InitialGuess::Global {
+        return Err(ConfigError::new(
+            "fixed_container",
+            "needs an initial_guess to stand at (CellPose or Pose), not Global",
+        ));
     }
     if let Some(v) = c.viewpoint
         && let Some(i) = v.iter().position(|x| !x.is_finite())
@@ -321,6 +334,7 @@ impl VisionConfig {
         pipeline.threads = self.threads;
         pipeline.localise_voxel = self.localise_voxel;
         pipeline.global_retry_below = self.global_retry_below;
+        pipeline.fixed_container = self.fixed_container;
         Ok(pipeline)
     }
 }
@@ -567,6 +581,11 @@ mod tests {
         assert_eq!(field(&c), "initial_guess", "CellPose without a cell");
         c.initial_guess = InitialGuess::Global;
         assert!(VisionComponent::check_config(&c).is_ok());
+        let mut c = ok.clone();
+        c.fixed_container = true;
+        assert!(VisionComponent::check_config(&c).is_ok());
+        c.initial_guess = InitialGuess::Global;
+        assert_eq!(field(&c), "fixed_container");
         let mut c = ok.clone();
         c.tries = Some(0);
         assert_eq!(field(&c), "tries");

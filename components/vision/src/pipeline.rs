@@ -8,7 +8,9 @@
 //!    centroid per `localise_voxel` cube and builds kd-tree and PCA normals on that
 //!    (oriented toward the sensor): localisation needs the shape, not every point;
 //! 3. localises the container ([`crate::container::localise`], from the initial guess or
-//!    globally) → [`Status::NotLocalised`] if no pose explains enough of the frame model;
+//!    globally) → [`Status::NotLocalised`] if no pose explains enough of the frame model
+//!    (with `fixed_container`, the container stands at the guess: for a sensor that does
+//!    not see its rim);
 //! 4. clips the scan to the container's inside → [`Status::EmptyContainer`] if too few
 //!    points stand above the floor;
 //! 5. estimates the contents' point spacing and noise ([`ScanQuality`]) and, where the scan
@@ -24,7 +26,9 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::cloud::{CloudIndex, finite_points};
-use crate::container::{ClipVolume, ContainerConfig, ContainerModel, LocaliseParams, OpenSide};
+use crate::container::{
+    ClipVolume, ContainerConfig, ContainerFit, ContainerModel, LocaliseParams, OpenSide,
+};
 use crate::error::VisionError;
 use crate::suction::{
     Approach, SuctionAcceptance, SuctionCandidate, SuctionGripper, find_suction_grasps,
@@ -74,6 +78,10 @@ pub struct VisionPipeline {
     /// With a guess: a fit explaining less than this share of the frame model (or no fit)
     /// is retried without the guess, and the better of the two kept; 0 never retries.
     pub global_retry_below: f64,
+    /// The container is not localised: it stands at `guess` (which must be given). For a
+    /// sensor that does not see the container's rim (a camera on the flange looking into
+    /// it), where a fit to the inner walls alone is ambiguous.
+    pub fixed_container: bool,
     /// Relax the gripper's acceptance for coarse or noisy scans ([`adapt_acceptance`]).
     pub adapt_to_scan: bool,
     /// Worker threads (0 = all cores).
@@ -297,6 +305,7 @@ impl VisionPipeline {
             viewpoint: None,
             localise_voxel: 0.012,
             global_retry_below: 0.6,
+            fixed_container: false,
             adapt_to_scan: true,
             threads: 0,
         }
@@ -368,53 +377,33 @@ impl VisionPipeline {
         out
     }
 
-    /// Stages 1–4 of the module docs: the outcome without candidates and, if the status
-    /// is [`Status::Ok`], the contents for a grasp search.
-    pub fn locate(
+    /// Stage 3: the container localised in `points` (world frame; normals face
+    /// `viewpoint`), from the guess (if any, with a global retry below
+    /// `global_retry_below`), or why not.
+    fn localise_scan(
         &self,
-        scan: &[Point3<f32>],
-        sensor: Option<Point3<f64>>,
-    ) -> (VisionOutcome, Option<LocatedScan>) {
-        let t0 = Instant::now();
-        let mut out = VisionOutcome::new(Status::Ok);
-        let fail =
-            |out: VisionOutcome, status, message: String| (out.fail(status, message, t0), None);
-        let (points, dropped) = finite_points(scan);
-        out.points = points.len();
-        out.dropped = dropped;
-        if points.len() < self.min_points.max(3) {
-            return fail(
-                out,
-                Status::BadCloud,
-                format!(
-                    "{} finite points ({} non-finite dropped), at least {} needed",
-                    points.len(),
-                    dropped,
-                    self.min_points.max(3)
-                ),
-            );
-        }
-        let viewpoint = self.viewpoint_for(sensor, &points);
+        points: &[Point3<f32>],
+        viewpoint: Point3<f64>,
+    ) -> Result<ContainerFit, (Status, String)> {
         let near: Vec<Point3<f32>> = match &self.guess {
             Some(g) => points
                 .iter()
                 .copied()
                 .filter(|p| self.near_guess(g, p))
                 .collect(),
-            None => points.clone(),
+            None => points.to_vec(),
         };
         let thinned = voxel_centroids(&near, self.localise_voxel);
         let index = match CloudIndex::new(&thinned) {
             Ok(i) => i.with_normals(self.normal_neighbours, Some(viewpoint), self.threads),
             Err(e) if self.guess.is_some() && near.len() < points.len() => {
                 // Nothing usable near the guess: the container is not where it should be.
-                return fail(
-                    out,
+                return Err((
                     Status::NotLocalised,
                     format!("{} points near the expected container: {e}", near.len()),
-                );
+                ));
             }
-            Err(e) => return fail(out, Status::BadCloud, e.to_string()),
+            Err(e) => return Err((Status::BadCloud, e.to_string())),
         };
         let run = |guess: Option<&Isometry3<f64>>| {
             crate::container::localise(&index, &self.container, &self.model, guess, &self.localise)
@@ -442,11 +431,60 @@ impl VisionPipeline {
                 (a, Err(_)) => a,
             };
         }
-        let fit = match result {
-            Ok(f) => f,
-            Err(e) => {
-                out.localise_s = t0.elapsed().as_secs_f64();
-                return fail(out, Status::NotLocalised, e.to_string());
+        result.map_err(|e| (Status::NotLocalised, e.to_string()))
+    }
+
+    /// Stages 1–4 of the module docs: the outcome without candidates and, if the status
+    /// is [`Status::Ok`], the contents for a grasp search.
+    pub fn locate(
+        &self,
+        scan: &[Point3<f32>],
+        sensor: Option<Point3<f64>>,
+    ) -> (VisionOutcome, Option<LocatedScan>) {
+        let t0 = Instant::now();
+        let mut out = VisionOutcome::new(Status::Ok);
+        let fail =
+            |out: VisionOutcome, status, message: String| (out.fail(status, message, t0), None);
+        let (points, dropped) = finite_points(scan);
+        out.points = points.len();
+        out.dropped = dropped;
+        if points.len() < self.min_points.max(3) {
+            return fail(
+                out,
+                Status::BadCloud,
+                format!(
+                    "{} finite points ({} non-finite dropped), at least {} needed",
+                    points.len(),
+                    dropped,
+                    self.min_points.max(3)
+                ),
+            );
+        }
+        let viewpoint = self.viewpoint_for(sensor, &points);
+        let fit = if self.fixed_container {
+            match self.guess {
+                Some(pose) => ContainerFit {
+                    pose,
+                    rms: 0.0,
+                    inlier_fraction: 0.0,
+                    iterations: 0,
+                    hypotheses: 0,
+                },
+                None => {
+                    return fail(
+                        out,
+                        Status::NotLocalised,
+                        "a fixed container needs a guess to stand at".to_string(),
+                    );
+                }
+            }
+        } else {
+            match self.localise_scan(&points, viewpoint) {
+                Ok(f) => f,
+                Err((status, message)) => {
+                    out.localise_s = t0.elapsed().as_secs_f64();
+                    return fail(out, status, message);
+                }
             }
         };
         let mut fit = fit;

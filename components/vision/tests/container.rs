@@ -134,3 +134,33 @@ fn top_open_containers_have_a_rim_model_and_an_open_clip_volume() {
     assert!(!clip.contains(&nalgebra::Point3::new(0.0, 0.75, c.height() + 0.01)));
     assert!(!clip.contains(&nalgebra::Point3::new(0.0, 0.01, 0.5)));
 }
+
+#[test]
+fn a_fixed_container_stands_at_the_guess_where_its_rim_is_not_seen() {
+    use kiste_vision::pipeline::{Status, VisionPipeline};
+    let c = ContainerConfig::reference();
+    let truth = pose(0.0, 0.0, c.base_depth(), 0.0);
+    let scene = parcel_scene(&c, truth, 20, &cell_scanner(&c, 0.001), 3);
+    // What a camera looking into the container sees: its contents, no rim, no walls.
+    let inside = ClipVolume::new(&c, truth).clip(&scene.scan, c.empty.min_points);
+    let contents: Vec<_> = inside.indices.iter().map(|&i| scene.scan[i]).collect();
+    assert!(contents.len() > 5_000);
+    let mut pipeline = VisionPipeline::new(c.clone(), Some(truth));
+    let localised = pipeline.process(&contents, None, 1);
+    assert_eq!(
+        localised.status,
+        Status::NotLocalised,
+        "the contents alone do not localise it"
+    );
+    pipeline.fixed_container = true;
+    let fixed = pipeline.process(&contents, None, 1);
+    assert_eq!(fixed.status, Status::Ok, "{:?}", fixed.message);
+    assert_eq!(fixed.vision_pose, Some(truth));
+    assert!(!fixed.candidates.is_empty());
+    // Without a guess there is nowhere to stand.
+    let mut no_guess = VisionPipeline::new(c, None);
+    no_guess.fixed_container = true;
+    let refused = no_guess.process(&contents, None, 1);
+    assert_eq!(refused.status, Status::NotLocalised);
+    assert!(refused.message.unwrap().contains("guess"));
+}
