@@ -143,6 +143,8 @@ pub fn run(
         container_pose: scene.container().pose,
         depth: stats.depth,
         points: stats.used,
+        margin: params.margin,
+        wall_clearance: params.wall_clearance,
         boxes: boxes.clone(),
     };
     let header = snapshot.header();

@@ -236,6 +236,8 @@ impl CollisionModelComponent {
             boxes: self.boxes.len() as u32,
             depth: stats.depth,
             points: stats.used,
+            margin: self.config.hierarchy.margin,
+            wall_clearance: self.config.hierarchy.wall_clearance,
         };
         self.spare.push(scan.points);
         self.snapshot.write(header, &self.boxes)?;

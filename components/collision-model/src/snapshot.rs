@@ -31,6 +31,10 @@ pub struct Snapshot {
     pub depth: u32,
     /// Cloud points the boxes were built from.
     pub points: u64,
+    /// The margin every box is grown by (`HierarchyParams::margin`), m.
+    pub margin: f64,
+    /// The wall clearance the cloud was cut with (`HierarchyParams::wall_clearance`), m.
+    pub wall_clearance: f64,
     /// The leaves, axis-aligned in the container frame.
     pub boxes: Vec<CollisionBox>,
 }
@@ -47,6 +51,8 @@ impl Snapshot {
             boxes: self.boxes.len() as u32,
             depth: self.depth,
             points: self.points,
+            margin: self.margin,
+            wall_clearance: self.wall_clearance,
         }
     }
 
@@ -80,14 +86,17 @@ impl Snapshot {
             container_pose,
             depth: header.depth,
             points: header.points,
+            margin: header.margin,
+            wall_clearance: header.wall_clearance,
             boxes: boxes.to_vec(),
         })
     }
 }
 
 /// Checks a received sample: the header's box count matches the slice, the container pose is
-/// finite with a unit quaternion, every box is finite, within [`MAX_COORDINATE`] and has
-/// `min <= max`. Returns the container pose. Never panics on bad data.
+/// finite with a unit quaternion, margin and wall clearance are finite and within 0..=1 m,
+/// every box is finite, within [`MAX_COORDINATE`] and has `min <= max`. Returns the container
+/// pose. Never panics on bad data.
 pub fn validate_sample(
     header: &CollisionSnapshotHeader,
     boxes: &[CollisionBox],
@@ -105,6 +114,16 @@ pub fn validate_sample(
             header.container_pose
         ))
     })?;
+    for (name, v) in [
+        ("margin", header.margin),
+        ("wall_clearance", header.wall_clearance),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(CollisionError::BadSnapshot(format!(
+                "{name} {v} m is not within 0..=1 m"
+            )));
+        }
+    }
     if pose.translation.vector.amax() > MAX_COORDINATE {
         return Err(CollisionError::BadSnapshot(format!(
             "container_pose is {} m from the origin",

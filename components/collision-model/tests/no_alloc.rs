@@ -32,6 +32,8 @@ fn checks_and_same_size_updates_do_not_allocate() {
         container_pose: scene.container().pose,
         depth: stats.depth,
         points: stats.used,
+        margin: HierarchyParams::default().margin,
+        wall_clearance: HierarchyParams::default().wall_clearance,
         boxes,
     };
     let header = snap.header();

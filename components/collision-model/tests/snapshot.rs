@@ -23,6 +23,8 @@ fn snapshot() -> Snapshot {
         ),
         depth: stats.depth,
         points: stats.used,
+        margin: HierarchyParams::default().margin,
+        wall_clearance: HierarchyParams::default().wall_clearance,
         boxes,
     }
 }

@@ -165,6 +165,12 @@ pub struct CollisionSnapshotHeader {
     pub depth: u32,
     /// Cloud points the boxes were built from.
     pub points: u64,
+    /// Every box is grown by this on every side (m): a consumer that estimates a parcel from
+    /// the boxes takes it off again.
+    pub margin: f64,
+    /// Cloud points within this of the container's inner walls were taken as the walls' and
+    /// left out (m): a box ending that close to a wall may belong to a parcel up against it.
+    pub wall_clearance: f64,
 }
 
 impl Default for CollisionSnapshotHeader {
@@ -178,6 +184,8 @@ impl Default for CollisionSnapshotHeader {
             boxes: 0,
             depth: 0,
             points: 0,
+            margin: 0.0,
+            wall_clearance: 0.0,
         }
     }
 }

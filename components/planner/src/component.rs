@@ -102,11 +102,6 @@ pub struct PlannerConfig {
     pub lift_depth: f64,
     /// Flat-top tolerance of the footprint estimate (m).
     pub surface_tolerance: f64,
-    /// The collision model's box margin (`HierarchyParams::margin`), m.
-    pub snapshot_margin: f64,
-    /// The collision model's `wall_clearance` (m): a flat top that close to a wall may be the
-    /// parcel's up to it.
-    pub wall_clearance: f64,
     /// Where every pick ends (rad); the sequencer's scan pose.
     pub scan_pose: Joints,
     /// RRT-Connect edge length (rad).
@@ -162,8 +157,6 @@ impl Default for PlannerConfig {
             parcel_height: p.parcel_height,
             lift_depth: p.lift_depth,
             surface_tolerance: p.surface_tolerance,
-            snapshot_margin: p.snapshot_margin,
-            wall_clearance: p.wall_clearance,
             scan_pose: p.scan_pose,
             extend_step: p.rrt.extend_step,
             check_step: p.rrt.check_step,
@@ -210,8 +203,9 @@ impl PlannerConfig {
             parcel_height: self.parcel_height,
             lift_depth: self.lift_depth,
             surface_tolerance: self.surface_tolerance,
-            snapshot_margin: self.snapshot_margin,
-            wall_clearance: self.wall_clearance,
+            // Set from every snapshot's header (the collision model's own).
+            snapshot_margin: 0.0,
+            wall_clearance: 0.0,
             scan_pose: self.scan_pose,
             rrt: RrtParams {
                 extend_step: self.extend_step,
@@ -294,8 +288,6 @@ impl PlannerConfig {
         positive("parcel_height", self.parcel_height)?;
         positive("lift_depth", self.lift_depth)?;
         positive("surface_tolerance", self.surface_tolerance)?;
-        non_negative("snapshot_margin", self.snapshot_margin)?;
-        non_negative("wall_clearance", self.wall_clearance)?;
         for (i, v) in self.scan_pose.iter().enumerate() {
             if !v.is_finite() {
                 return Err(ConfigError::new(
@@ -760,6 +752,8 @@ impl Component for PlannerComponent {
                 let p = &m.header.container_pose;
                 tracing::debug!(
                     version = m.header.version,
+                    margin = m.header.margin,
+                    wall_clearance = m.header.wall_clearance,
                     "snapshot applied, container at ({:.4}, {:.4}, {:.4}) q ({:.4}, {:.4}, {:.4}, {:.4})",
                     p.x,
                     p.y,

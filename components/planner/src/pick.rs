@@ -110,12 +110,14 @@ pub struct PickParams {
     /// Flat-top tolerance when growing the parcel footprint over snapshot boxes (m).
     pub surface_tolerance: f64,
     /// How much the snapshot's boxes are grown sideways and upwards (the collision model's
-    /// `HierarchyParams::margin`), m.
+    /// `HierarchyParams::margin`), m. [`PickPlanner::set_snapshot`] sets it from the
+    /// snapshot's header.
     pub snapshot_margin: f64,
     /// Points this close to the container's inner walls are left out of the snapshot (the
     /// collision model's `HierarchyParams::wall_clearance`), m: a flat top seen that close to
     /// a wall may be the parcel's up to the wall, so such a parcel is first moved away from the
-    /// wall and then lifted as reaching this much further.
+    /// wall and then lifted as reaching this much further. [`PickPlanner::set_snapshot`] sets
+    /// it from the snapshot's header.
     pub wall_clearance: f64,
     /// Where every pick ends (the scan pose), rad.
     pub scan_pose: Joints,
@@ -772,13 +774,18 @@ impl PickPlanner {
     }
 
     /// Applies a received snapshot sample (validated; on error nothing changes) and keeps its
-    /// boxes for the held-parcel estimate.
+    /// boxes for the held-parcel estimate; the header's `margin` and `wall_clearance` replace
+    /// the parameters' `snapshot_margin` and `wall_clearance` (the collision model's own, so
+    /// they cannot disagree).
     pub fn set_snapshot(
         &mut self,
         header: &kiste_interfaces::picking::CollisionSnapshotHeader,
         boxes: &[CollisionBox],
     ) -> Result<(), CollisionError> {
         self.world.set_snapshot_sample(header, boxes)?;
+        // The boxes' own margin and wall clearance: the estimates take them off again.
+        self.params.snapshot_margin = header.margin;
+        self.params.wall_clearance = header.wall_clearance;
         self.boxes.clear();
         self.boxes.extend_from_slice(boxes);
         Ok(())

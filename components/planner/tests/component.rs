@@ -46,14 +46,23 @@ fn setup() -> (RequestHandler, Vec<GraspCandidate>) {
         }
     }
     let (boxes, _) = build_contents(&points, &c, &HierarchyParams::default());
+    let hierarchy = HierarchyParams::default();
     let header = CollisionSnapshotHeader {
         version: 7,
         container_pose: pose_to_msg(&c.pose),
         boxes: boxes.len() as u32,
+        margin: hierarchy.margin,
+        wall_clearance: hierarchy.wall_clearance,
         ..Default::default()
     };
     let mut h = RequestHandler::new(planner, 5.0, 1.0, 3);
     h.set_snapshot(&header, &boxes).unwrap();
+    // The estimates take the boxes' margin and wall clearance from the snapshot.
+    assert_eq!(h.planner().params().snapshot_margin, hierarchy.margin);
+    assert_eq!(
+        h.planner().params().wall_clearance,
+        hierarchy.wall_clearance
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let mut list: Vec<GraspCandidate> = world
         .faces
@@ -198,6 +207,13 @@ fn stale_inputs_make_a_request_wait_then_fail() {
         max: [0.0; 3],
     };
     assert!(h.set_snapshot(&bad, &[nan_box]).is_err());
+    let bad_margin = CollisionSnapshotHeader {
+        version: 8,
+        margin: f64::NAN,
+        ..Default::default()
+    };
+    assert!(h.set_snapshot(&bad_margin, &[]).is_err());
+    assert!(h.planner().params().snapshot_margin.is_finite());
     assert!(h.handle(&newer_snap, 0.5).is_none());
     assert_eq!(
         h.handle(&request(23), 0.0).unwrap().0.status,
