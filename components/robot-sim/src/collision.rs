@@ -116,9 +116,23 @@ pub struct CollisionMonitor {
     first: [Option<FirstContact>; FIRST_CONTACTS],
 }
 
-/// A collision kept for the stop report: the contact, the robot's position, and the held
-/// parcel (its id and how far it had been lifted) if it was the held parcel that hit.
-type FirstContact = (Contact, Joints, Option<(u32, f64)>);
+/// A collision kept for the stop report: the contact, the robot's position, the held parcel
+/// (its id and how far it had been lifted) if it was the held parcel that hit, and when it
+/// began (wall clock, ns since the Unix epoch: the components' logs carry the same clock).
+type FirstContact = (Contact, Joints, Option<(u32, f64)>, u64);
+
+/// `ns` since the Unix epoch as a UTC time of day, `hh:mm:ss.mmm`.
+fn time_of_day(ns: u64) -> String {
+    let ms = ns / 1_000_000;
+    let s = ms / 1000;
+    format!(
+        "{:02}:{:02}:{:02}.{:03}",
+        (s / 3600) % 24,
+        (s / 60) % 60,
+        s % 60,
+        ms % 1000
+    )
+}
 
 /// Collisions whose contact is kept for [`CollisionMonitor::first_contacts`].
 pub const FIRST_CONTACTS: usize = 8;
@@ -237,7 +251,11 @@ impl CollisionMonitor {
                     .then_some(self.held_since)
                     .flatten()
                     .map(|(id, z)| (id, self.robot.tcp(q).translation.z - z));
-                *slot = Some((c, *q, held));
+                // (A vDSO clock read: no allocation, no lock, no system call.)
+                let now = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_nanos() as u64);
+                *slot = Some((c, *q, held, now));
             }
             self.collisions += 1;
         }
@@ -271,17 +289,18 @@ impl CollisionMonitor {
         self.first
             .iter()
             .flatten()
-            .map(|(c, q, held)| {
+            .map(|(c, q, held, at)| {
                 let t = self.robot.tcp(q).translation;
                 let held = held
                     .map(|(id, lift)| format!("; parcel {id}, lifted {lift:.3} m"))
                     .unwrap_or_default();
                 format!(
-                    "{} at q = {q:.3?} (TCP at ({:.3}, {:.3}, {:.3}){held})",
+                    "{} at q = {q:.3?} (TCP at ({:.3}, {:.3}, {:.3}){held}), from {} UTC",
                     self.describe(c),
                     t.x,
                     t.y,
-                    t.z
+                    t.z,
+                    time_of_day(*at)
                 )
             })
             .collect()
@@ -299,6 +318,14 @@ mod tests {
     use kiste_interfaces::{Pose, parcel_flags};
     use nalgebra::Isometry3;
     use std::f64::consts::FRAC_PI_2;
+
+    #[test]
+    fn a_contact_is_told_with_its_time_of_day() {
+        let day = 86_400_000_000_000u64;
+        let at = 20_000 * day + ((6 * 3600 + 43 * 60 + 32) * 1000 + 339) * 1_000_000 + 7;
+        assert_eq!(time_of_day(at), "06:43:32.339");
+        assert_eq!(time_of_day(0), "00:00:00.000");
+    }
 
     fn monitor() -> CollisionMonitor {
         let config = CollisionCheckConfig {
