@@ -471,8 +471,7 @@ impl Rectangle {
     }
 
     /// The largest rectangle left by moving one of its sides in until, shrunk by `shrink`,
-    /// it no longer overlaps the box `lo`..`hi`, keeping `keep` (and `keep_radius` around it
-    /// along the sides) clear of the box and at least `least` of each side. `None` if no side
+    /// it no longer overlaps the box `lo`..`hi`, keeping the point `keep` clear of the box and at least `least` of each side. `None` if no side
     /// can be moved so.
     fn cut_away(
         &self,
@@ -480,7 +479,6 @@ impl Rectangle {
         lo: [f64; 2],
         hi: [f64; 2],
         keep: [f64; 2],
-        keep_radius: f64,
         least: f64,
     ) -> Option<Rectangle> {
         let (min, max) = self.local_extent(lo, hi);
@@ -492,8 +490,8 @@ impl Rectangle {
             // box's near face, or the low side up to its far face.
             let (a, b) = (-self.half[axis], self.half[axis]);
             for (a, b, ok) in [
-                (a, min[axis] + shrink, k[axis] + keep_radius <= min[axis]),
-                (max[axis] - shrink, b, k[axis] - keep_radius >= max[axis]),
+                (a, min[axis] + shrink, k[axis] <= min[axis]),
+                (max[axis] - shrink, b, k[axis] >= max[axis]),
             ] {
                 if !ok || b - a < least + 2.0 * shrink || b - a >= 2.0 * self.half[axis] {
                     continue;
@@ -1203,33 +1201,33 @@ impl PickPlanner {
                 [b.min[0], b.min[1]],
                 [b.max[0], b.max[1]],
                 [g.x, g.y],
-                0.0,
                 0.02,
             ) {
                 Some(r) => lift_top = r,
                 None => break,
             }
         }
-        let flat_top = |shrink: f64| {
+        let lift = {
             let centre = container
                 * Isometry3::from_parts(
                     Translation3::new(lift_top.centre[0], lift_top.centre[1], g.z - lift_h / 2.0),
                     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), lift_top.angle),
                 );
-            let mut held = HeldParcel::from_poses(
-                grasp,
-                &centre,
-                Vector3::new(
-                    (2.0 * lift_top.half[0] - 2.0 * shrink).max(0.02),
-                    (2.0 * lift_top.half[1] - 2.0 * shrink).max(0.02),
-                    lift_h,
-                ),
-            );
-            // Tolerate the millimetre contacts with neighbours of a parcel in a settled pile.
-            held.inflate = -0.005;
-            held
+            HeldParcel {
+                // Tolerate the millimetre contacts with neighbours of a parcel in a settled
+                // pile.
+                inflate: -0.005,
+                ..HeldParcel::from_poses(
+                    grasp,
+                    &centre,
+                    Vector3::new(
+                        (2.0 * lift_top.half[0] - 2.0 * shrink).max(0.02),
+                        (2.0 * lift_top.half[1] - 2.0 * shrink).max(0.02),
+                        lift_h,
+                    ),
+                )
+            }
         };
-        let lift = flat_top(shrink);
         // A turned flat top's corners reach beyond the largest footprint around the grasp:
         // lower boxes there are below it too (lifted, the parcel moves away from them).
         below.extend(lower.into_iter().filter(|&j| {
@@ -2293,28 +2291,28 @@ mod tests {
         assert!(r.overlaps(0.0, lo, hi));
         assert!(!r.overlaps(0.05, lo, hi), "shrunk by 5 cm it stays clear");
         // Cutting x leaves 26 x 20 cm, cutting y 30 x 14 cm: x is cut.
-        let cut = r.cut_away(0.0, lo, hi, [0.0, 0.0], 0.0, 0.02).unwrap();
+        let cut = r.cut_away(0.0, lo, hi, [0.0, 0.0], 0.02).unwrap();
         assert!((cut.half[0] - 0.13).abs() < 1e-9 && (cut.half[1] - 0.1).abs() < 1e-9);
         assert!((cut.centre[0] + 0.02).abs() < 1e-9 && cut.centre[1].abs() < 1e-9);
         assert!(!cut.overlaps(0.0, lo, hi));
         // The point at x 0.12 cannot stay on the x cut's side: y is cut.
-        let cut = r.cut_away(0.0, lo, hi, [0.12, -0.05], 0.0, 0.02).unwrap();
+        let cut = r.cut_away(0.0, lo, hi, [0.12, -0.05], 0.02).unwrap();
         assert!((cut.half[0] - 0.15).abs() < 1e-9 && (cut.half[1] - 0.07).abs() < 1e-9);
         // With a shrink, the cut side lies that far beyond the box, so the shrunk rectangle
         // ends at it.
-        let cut = r.cut_away(0.01, lo, hi, [0.0, 0.0], 0.0, 0.02).unwrap();
+        let cut = r.cut_away(0.01, lo, hi, [0.0, 0.0], 0.02).unwrap();
         assert!((cut.half[0] - 0.135).abs() < 1e-9, "{cut:?}");
         assert!(!cut.overlaps(0.01, lo, hi) && cut.overlaps(0.0, lo, hi));
         // A box around the point leaves nothing to cut.
         assert!(
-            r.cut_away(0.0, [-0.01, -0.2], [0.01, 0.2], [0.0, 0.0], 0.0, 0.02)
+            r.cut_away(0.0, [-0.01, -0.2], [0.01, 0.2], [0.0, 0.0], 0.02)
                 .is_none()
         );
         // A turned rectangle is cut along its own sides.
         let t = Rectangle { angle: 0.3, ..r };
         let (lo, hi) = ([0.12, -0.01], [0.3, 0.01]);
         assert!(t.overlaps(0.0, lo, hi));
-        let cut = t.cut_away(0.0, lo, hi, [0.0, 0.0], 0.0, 0.02).unwrap();
+        let cut = t.cut_away(0.0, lo, hi, [0.0, 0.0], 0.02).unwrap();
         assert_eq!(cut.angle, 0.3);
         assert!(!cut.overlaps(0.0, lo, hi) && cut.half[0] < 0.15, "{cut:?}");
     }
