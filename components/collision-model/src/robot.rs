@@ -9,6 +9,7 @@ use kiste_scene::PoseConfig;
 use nalgebra::{Isometry3, Translation3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::bvh::Aabb;
 use crate::cell::{CellGeometry, ObstacleKind};
 use crate::error::CollisionError;
 use crate::world::{CollisionWorld, Prim};
@@ -504,6 +505,50 @@ impl RobotCollider {
     /// Whether `q` is collision-free (`false` also for a non-finite `q` or a bad query).
     pub fn is_free(&self, world: &CollisionWorld, q: &Joints, query: &Query) -> bool {
         matches!(self.first_collision(world, q, query), Ok(None))
+    }
+
+    /// Whether any link (the base's own footprint aside) or gripper part at `q`, grown by
+    /// `padding`, may reach into `region`: its bounding box overlaps it. Conservative (a
+    /// link's box is larger than the link), which is the safe side for the question it
+    /// answers — is the arm out of a volume a fixed sensor looks through? A non-finite `q`
+    /// reaches everywhere.
+    ///
+    /// ```
+    /// use kiste_collision_model::{Aabb, CellGeometry, RobotCollider, ToolGeometry};
+    /// use nalgebra::Point3;
+    /// let cell = CellGeometry::load("../../configs/cells/reference-cell.ron").unwrap();
+    /// let robot = RobotCollider::kr150(ToolGeometry::suction_cup_60(), &cell).unwrap();
+    /// // Over the container, 2 m in front of the robot: the arm stretched out reaches it.
+    /// let over_container = Aabb::new(Point3::new(1.5, -0.5, 0.0), Point3::new(2.5, 0.5, 3.0));
+    /// assert!(robot.reaches_into(&[0.0, -0.6, 0.6, 0.0, 1.5, 0.0], &over_container, 0.0));
+    /// // Turned to its side (axis 1 at 90°), it does not.
+    /// assert!(!robot.reaches_into(&[1.57, -1.57, 1.57, 0.0, 1.57, 0.0], &over_container, 0.0));
+    /// ```
+    pub fn reaches_into(&self, q: &Joints, region: &Aabb, padding: f64) -> bool {
+        if q.iter().any(|v| !v.is_finite()) {
+            return true;
+        }
+        let bodies = self.model.fk_links(q);
+        let links = self.parts.iter().filter(|part| part.body != 0).map(|part| {
+            let pose = self.base * bodies[part.body] * part.local;
+            part.prim.padded(padding).aabb(&pose)
+        });
+        let tool0 = self.base * self.model.fk_tool0(q);
+        let tool = self
+            .tool
+            .parts
+            .iter()
+            .filter(|tp| tp.to > tp.from)
+            .map(|tp| {
+                let half = (tp.to - tp.from) / 2.0;
+                let prim = Prim::Cylinder {
+                    radius: tp.radius,
+                    half_height: half,
+                }
+                .padded(padding);
+                prim.aabb(&(tool0 * Translation3::new(0.0, 0.0, tp.from + half)))
+            });
+        links.chain(tool).any(|b| b.intersects(region))
     }
 
     /// Whether the straight joint-space segment `a → b` is free at every sample no more than

@@ -368,6 +368,12 @@ pub struct PickPlanHeader {
     pub rank: u32,
     /// Candidates tried, this one included.
     pub tried: u32,
+    /// 1: the plan ends out of the fixed sensors' view (the planner checked every link and
+    /// the gripper at its last waypoint against its `sensor_view`), so the next scan may be
+    /// taken where it ends; 0: it ends at the scan pose.
+    pub ends_out_of_view: u32,
+    /// Zero.
+    pub reserved: u32,
     /// `cloud_sequence` of the grasp list used.
     pub cloud_sequence: u64,
     /// `version` of the snapshot used.
@@ -393,6 +399,8 @@ impl Default for PickPlanHeader {
             grasp: GraspCandidate::default(),
             rank: 0,
             tried: 0,
+            ends_out_of_view: 0,
+            reserved: 0,
             cloud_sequence: 0,
             snapshot_version: 0,
             planning_s: 0.0,

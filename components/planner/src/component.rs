@@ -23,7 +23,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use kiste_collision_model::ToolConfig;
+use kiste_collision_model::{Aabb, ToolConfig};
 use kiste_interfaces::picking::{
     CollisionBox, CollisionSnapshotHeader, GraspCandidate, GraspListHeader, PickPlanHeader,
     PickSegment, PlanKind, PlanRequest, PlanStatus, PlanWaypoint,
@@ -33,6 +33,7 @@ use kiste_realtime::{
     SliceOutput,
 };
 use kiste_robot_model::Joints;
+use nalgebra::Point3;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -102,8 +103,15 @@ pub struct PlannerConfig {
     pub lift_depth: f64,
     /// Flat-top tolerance of the footprint estimate (m).
     pub surface_tolerance: f64,
-    /// Where every pick ends (rad); the sequencer's scan pose.
+    /// Where every pick ends (rad) unless `sensor_view` lets it end earlier; the sequencer's
+    /// scan pose.
     pub scan_pose: Joints,
+    /// The volume the fixed sensors look through at the container, an axis-aligned box in the
+    /// world frame: a pick whose straight retreat from the place pose leaves the robot out
+    /// of it ends there (the header's `ends_out_of_view`), and the sequencer scans there
+    /// instead of going back to the scan pose first. `None` (default): every pick ends at
+    /// the scan pose, as a camera on the flange needs.
+    pub sensor_view: Option<ViewBox>,
     /// RRT-Connect edge length (rad).
     pub extend_step: f64,
     /// Collision-check resolution along joint-space edges (rad, largest single joint).
@@ -158,6 +166,7 @@ impl Default for PlannerConfig {
             lift_depth: p.lift_depth,
             surface_tolerance: p.surface_tolerance,
             scan_pose: p.scan_pose,
+            sensor_view: None,
             extend_step: p.rrt.extend_step,
             check_step: p.rrt.check_step,
             max_iterations: p.rrt.max_iterations,
@@ -207,6 +216,9 @@ impl PlannerConfig {
             snapshot_margin: 0.0,
             wall_clearance: 0.0,
             scan_pose: self.scan_pose,
+            sensor_view: self
+                .sensor_view
+                .map(|v| Aabb::new(Point3::from(v.min), Point3::from(v.max))),
             rrt: RrtParams {
                 extend_step: self.extend_step,
                 check_step: self.check_step,
@@ -296,6 +308,17 @@ impl PlannerConfig {
                 ));
             }
         }
+        if let Some(view) = &self.sensor_view {
+            for i in 0..3 {
+                let (lo, hi) = (view.min[i], view.max[i]);
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(ConfigError::new(
+                        format!("sensor_view.max[{i}]"),
+                        format!("{hi} must be finite and above min[{i}] ({lo})"),
+                    ));
+                }
+            }
+        }
         positive("extend_step", self.extend_step)?;
         positive("check_step", self.check_step)?;
         if self.check_step > self.extend_step {
@@ -323,6 +346,17 @@ impl PlannerConfig {
         non_negative("wait_s", self.wait_s)?;
         Ok(())
     }
+}
+
+/// An axis-aligned box in the world frame (m), e.g. `(min: (0.9, -0.9, 0.0), max: (3.4, 0.9,
+/// 3.0))`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViewBox {
+    /// Lower corner.
+    pub min: [f64; 3],
+    /// Upper corner.
+    pub max: [f64; 3],
 }
 
 /// The request handling of the component without ports: the newest grasp list and snapshot,
@@ -631,6 +665,7 @@ impl RequestHandler {
                     grasp: plan.grasp,
                     rank: plan.rank as u32,
                     tried: plan.tried as u32,
+                    ends_out_of_view: u32::from(plan.ends_out_of_view),
                     planning_s: plan.planning_s,
                     raw_length: plan.raw_length,
                     length: plan.length,
@@ -725,6 +760,15 @@ impl Component for PlannerComponent {
         if !planner.within_limits(&self.config.scan_pose) {
             return Err(ComponentError::new(
                 "scan_pose is outside the robot's joint limits",
+            ));
+        }
+        if let Some(view) = &planner.params().sensor_view
+            && planner
+                .robot()
+                .reaches_into(&self.config.scan_pose, view, planner.params().padding)
+        {
+            return Err(ComponentError::new(
+                "scan_pose: the robot reaches into sensor_view there (the scans would see it)",
             ));
         }
         self.handler = Some(RequestHandler::new(

@@ -52,7 +52,7 @@ pub mod pick;
 pub mod rrt;
 pub mod space;
 
-pub use component::{PlannerComponent, PlannerConfig};
+pub use component::{PlannerComponent, PlannerConfig, ViewBox};
 pub use path::{
     ShortcutStats, densify, path_free, path_length, remove_redundant, shortcut, simplify_collinear,
 };

@@ -17,7 +17,9 @@
 
 use std::time::Instant;
 
-use kiste_collision_model::{CollisionError, CollisionWorld, HeldParcel, Query, RobotCollider};
+use kiste_collision_model::{
+    Aabb, CollisionError, CollisionWorld, HeldParcel, Query, RobotCollider,
+};
 use kiste_interfaces::picking::{
     CollisionBox, GraspCandidate, GraspKind, PickSegment, PlanWaypoint, approach_distances,
 };
@@ -119,8 +121,15 @@ pub struct PickParams {
     /// wall and then lifted as reaching this much further. [`PickPlanner::set_snapshot`] sets
     /// it from the snapshot's header.
     pub wall_clearance: f64,
-    /// Where every pick ends (the scan pose), rad.
+    /// Where a pick ends (the scan pose), rad, unless `sensor_view` lets it end earlier.
     pub scan_pose: Joints,
+    /// The volume the fixed sensors look through at the container (world frame): a pick
+    /// whose straight retreat from the place pose ends with every link and the gripper
+    /// (grown by `padding`) out of it ends there, and says so
+    /// ([`PickPlan::ends_out_of_view`]): the next scan is taken there, and the next approach
+    /// starts there, instead of a way back to the scan pose first. `None`: every pick ends at
+    /// the scan pose (a camera on the flange must be taken there).
+    pub sensor_view: Option<Aabb>,
     /// RRT-Connect parameters of each free-space segment.
     pub rrt: RrtParams,
     /// Random shortcut attempts per free-space segment.
@@ -163,6 +172,7 @@ impl Default for PickParams {
             snapshot_margin: 0.01,
             wall_clearance: 0.01,
             scan_pose: [0.0, -1.3, 1.6, 0.0, 1.3, 0.0],
+            sensor_view: None,
             rrt: RrtParams {
                 max_iterations: 4000,
                 ..RrtParams::default()
@@ -286,6 +296,9 @@ pub struct PickPlan {
     pub part_checks: Vec<PartCheck>,
     /// For each waypoint, the index of its part in `part_checks`.
     pub waypoint_parts: Vec<usize>,
+    /// `true`: the plan ends with the robot out of `sensor_view` after the straight retreat
+    /// from the place pose (no way back to the scan pose): scan there.
+    pub ends_out_of_view: bool,
 }
 
 /// No pick for any candidate.
@@ -1999,14 +2012,22 @@ impl PickPlanner {
                 RrtError::StartInCollision,
             ))?;
         let q_up = *up_line.last().expect("at least one step");
-        let raw_r = self.rrt(
-            &empty_after,
-            &q_up,
-            &p.scan_pose,
-            PickSegment::Retreat,
-            deadline,
-            rng,
-        )?;
+        // Out of the sensors' view there, the pick ends there: the next one starts from it.
+        let ends_out_of_view = p
+            .sensor_view
+            .is_some_and(|view| !self.robot.reaches_into(&q_up, &view, p.padding));
+        let raw_r = if ends_out_of_view {
+            vec![q_up]
+        } else {
+            self.rrt(
+                &empty_after,
+                &q_up,
+                &p.scan_pose,
+                PickSegment::Retreat,
+                deadline,
+                rng,
+            )?
+        };
         let first_solution_s = t0.elapsed().as_secs_f64();
 
         // Shortcutting of the free-space parts (the straight parts are kept as they are).
@@ -2110,6 +2131,10 @@ impl PickPlanner {
         // the held parcel — only an estimate from the scan — sideways while it is still in
         // the container.)
         for (k, (seg, from, run, validity)) in parts.into_iter().enumerate() {
+            if run.is_empty() {
+                // No way back to the scan pose (the pick ends out of the sensors' view).
+                continue;
+            }
             // The grasp and the place pose open their segments as a stop where the robot is.
             if k == 2 || k == 5 {
                 push(&mut wps, k, seg, &from, true);
@@ -2198,6 +2223,7 @@ impl PickPlanner {
             blended_runs: (blended, runs),
             part_checks,
             waypoint_parts,
+            ends_out_of_view,
         })
     }
 }

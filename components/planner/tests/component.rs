@@ -268,6 +268,16 @@ fn config_errors_name_the_field() {
             },
             "max_budget_s",
         ),
+        (
+            PlannerConfig {
+                sensor_view: Some(kiste_planner::ViewBox {
+                    min: [0.9, 0.9, 0.0],
+                    max: [2.8, -0.9, 3.0],
+                }),
+                ..ok.clone()
+            },
+            "sensor_view.max[1]",
+        ),
     ];
     for (c, field) in cases {
         let e = PlannerComponent::check_config(&c).unwrap_err();

@@ -343,6 +343,73 @@ fn no_candidate_and_infeasible_candidates_are_reported() {
     assert_eq!(f.reasons[1].1, kiste_planner::CandidateFailure::BadPose);
 }
 
+/// With `sensor_view` a pick ends where its straight retreat from the place pose leaves the
+/// robot out of that volume (the next scan is taken there, the next pick starts there); a
+/// volume the retreat's end reaches into sends the robot back to the scan pose.
+#[test]
+fn a_pick_ends_out_of_the_sensors_view_where_its_retreat_does() {
+    use kiste_collision_model::Aabb;
+    use nalgebra::Point3;
+    // Over the container (x 1.4..2.6 m inside, rim included), up to the laser above its
+    // front edge (1.0, 0, 2.9).
+    let over_container = Aabb::new(Point3::new(0.9, -0.9, 0.0), Point3::new(2.8, 0.9, 3.0));
+    let params = PickParams {
+        sensor_view: Some(over_container),
+        ..PickParams::default()
+    };
+    let world = bench_world(&scene_file(), params.clone()).unwrap();
+    let planner = &world.planner;
+    let robot = planner.robot();
+    let scan = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let candidates = face_candidates(&world, &mut rng);
+    let deadline = || Instant::now() + Duration::from_secs(10);
+    let plan = planner
+        .plan(&scan, &candidates, deadline(), &mut rng)
+        .unwrap_or_else(|f| panic!("no plan: {:?}", f.reasons));
+    assert!(plan.ends_out_of_view);
+    let wps = &plan.waypoints;
+    let end = wps.last().unwrap();
+    assert_ne!(end.position, scan, "no way back to the scan pose");
+    assert_eq!(
+        (end.segment, end.stop),
+        (PickSegment::Retreat as u32, 1),
+        "ends the retreat at rest"
+    );
+    assert!(!robot.reaches_into(&end.position, &over_container, params.padding));
+    // The retreat is the straight line up from the place pose and nothing else: the TCP
+    // ends `approach_distance` above where it let go, the cup's axis unchanged.
+    let place = wps
+        .iter()
+        .position(|w| w.segment == PickSegment::Retreat as u32)
+        .unwrap();
+    let (at_place, at_end) = (robot.tcp(&wps[place].position), robot.tcp(&end.position));
+    let rise = at_end.translation.vector - at_place.translation.vector;
+    assert!((rise - nalgebra::Vector3::z() * params.approach_distance).norm() < 1e-6);
+    assert!(at_end.rotation.angle_to(&at_place.rotation) < 1e-6);
+    // The next pick starts there.
+    let next = planner
+        .plan(&end.position, &candidates, deadline(), &mut rng)
+        .unwrap_or_else(|f| panic!("no second plan: {:?}", f.reasons));
+    assert_eq!(next.waypoints[0].position, end.position);
+    // A view that takes in the drop-off table too: back to the scan pose, as without one.
+    let with_table = Aabb::new(Point3::new(-1.0, -3.0, 0.0), Point3::new(2.8, 0.9, 3.0));
+    let world = bench_world(
+        &scene_file(),
+        PickParams {
+            sensor_view: Some(with_table),
+            ..PickParams::default()
+        },
+    )
+    .unwrap();
+    let plan = world
+        .planner
+        .plan(&scan, &candidates, deadline(), &mut rng)
+        .unwrap_or_else(|f| panic!("no plan: {:?}", f.reasons));
+    assert!(!plan.ends_out_of_view);
+    assert_eq!(plan.waypoints.last().unwrap().position, scan);
+}
+
 #[test]
 fn picks_are_deterministic_with_a_seed_and_the_budget_is_kept() {
     let world = bench_world(&scene_file(), PickParams::default()).unwrap();

@@ -362,6 +362,9 @@ pub struct Sequencer {
     vacuum_missing_since: Option<u64>,
     /// The frame of the scan taken next: 0 at the scan pose, then one per `scan_sweep` pose.
     scan_frame: usize,
+    /// Where a plan ended out of the fixed sensors' view (its header's `ends_out_of_view`,
+    /// the end of its retreat): a scan is taken there as at the scan pose.
+    out_of_view: Option<Joints>,
     out: Outputs,
 }
 
@@ -392,6 +395,7 @@ impl Sequencer {
             vacuum_on_ns: 0,
             vacuum_missing_since: None,
             scan_frame: 0,
+            out_of_view: None,
             out: Outputs::default(),
         })
     }
@@ -461,13 +465,18 @@ impl Sequencer {
         }
     }
 
+    /// Whether the robot is where a scan may be taken: at the scan pose, or where a plan
+    /// ended out of the sensors' view.
     fn at_scan_pose(&self) -> bool {
-        self.robot.is_some_and(|r| {
-            r.position
-                .iter()
-                .zip(&self.config.scan_pose)
-                .all(|(a, b)| (a - b).abs() <= self.config.scan_pose_tolerance)
-        })
+        let near = |pose: &Joints| {
+            self.robot.is_some_and(|r| {
+                r.position
+                    .iter()
+                    .zip(pose)
+                    .all(|(a, b)| (a - b).abs() <= self.config.scan_pose_tolerance)
+            })
+        };
+        near(&self.config.scan_pose) || self.out_of_view.as_ref().is_some_and(near)
     }
 
     fn report(&mut self, succeeded: bool, failure: PickFailure, now: u64) {
@@ -1061,6 +1070,14 @@ impl Sequencer {
                 if let Some(a) = &mut self.attempt {
                     a.grasp = header.grasp;
                     a.rank = request.skip.saturating_add(header.rank);
+                }
+                // A flange camera's sweep begins at the scan pose, whatever the plan says.
+                if header.ends_out_of_view == 1 && self.config.scan_sweep.is_empty() {
+                    self.out_of_view = segments
+                        .retreat
+                        .last()
+                        .map(|w| w.position)
+                        .or(self.out_of_view);
                 }
                 let p = pieces(&segments.approach, self.config.max_path_waypoints);
                 self.segments = segments;

@@ -38,6 +38,8 @@ struct Cell {
     picks: Vec<PickReport>,
     help: Vec<HelpRequest>,
     cloud: u64,
+    /// What the planner's answers say of where their plans end (`ends_out_of_view`).
+    ends_out_of_view: u32,
 }
 
 impl Cell {
@@ -59,6 +61,7 @@ impl Cell {
             picks: Vec::new(),
             help: Vec::new(),
             cloud: 0,
+            ends_out_of_view: 0,
         }
     }
 
@@ -223,6 +226,7 @@ impl Cell {
             },
             rank,
             tried: rank + 1,
+            ends_out_of_view: self.ends_out_of_view,
             cloud_sequence: r.cloud_sequence,
             planning_s: 0.25,
             speed_scale,
@@ -435,6 +439,77 @@ fn happy_path_runs_every_state_of_the_cycle_and_reports_the_pick() {
     c.step(400 * MS);
     assert_eq!(c.scans.len(), 2);
     assert!(c.scans[1].0 > c.scans[0].0, "ids increase");
+}
+
+/// A plan that ends out of the sensors' view: the next scan is taken where its retreat ended
+/// and the next pick planned from there, with no way back to the scan pose first — unless
+/// a flange camera's sweep needs the scan pose.
+#[test]
+fn a_plan_that_ends_out_of_view_is_followed_by_a_scan_where_it_ends() {
+    use PickSegment::*;
+    // Straight up from the place pose, over the drop-off table.
+    const UP: Joints = [-1.2, -1.1, 1.5, 0.0, 1.2, 0.0];
+    let mut plan = plan_waypoints();
+    plan.pop();
+    plan.extend([wp(PLACE, Retreat, 1), wp(UP, Retreat, 1)]);
+    let pick = |c: &mut Cell| {
+        let v = c.vision(VisionStatus::Ok, 5);
+        c.ranked(&v, 3);
+        c.plan(PlanStatus::Ok, 0, &plan);
+        c.run_motion(Motion::Approach);
+        c.robot.vacuum_on = 1;
+        c.robot.vacuum_ok = 1;
+        c.step(100 * MS);
+        c.run_motion(Motion::Transfer);
+        c.robot.vacuum_ok = 0;
+        c.robot.vacuum_on = 0;
+        c.step(600 * MS);
+        assert_eq!(c.seq.state(), SequencerState::Retreating);
+        c.run_motion(Motion::Retreat);
+        assert_eq!(c.robot.position, UP);
+    };
+    let mut c = Cell::new(config());
+    c.ends_out_of_view = 1;
+    c.reach_scan();
+    pick(&mut c);
+    assert_eq!(c.picks.len(), 1);
+    let (paths, requests) = (c.paths.len(), c.requests.len());
+    // Settling where the retreat ended, then the scan there.
+    assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 2);
+    assert_eq!(c.seq.state(), SequencerState::Scanning);
+    assert_eq!(
+        (c.paths.len(), c.requests.len()),
+        (paths, requests),
+        "no way back to the scan pose"
+    );
+    let v = c.vision(VisionStatus::Ok, 5);
+    c.ranked(&v, 3);
+    assert_eq!(c.requests.last().unwrap().start, UP, "planned from there");
+    // A failed plan there: scanned again there.
+    c.plan(PlanStatus::NoPath, 0, &[]);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 3);
+    assert_eq!(c.paths.len(), paths);
+
+    // With a flange camera's sweep the scan starts at the scan pose, whatever the plan says.
+    let mut c = Cell::new(SequencerConfig {
+        scan_sweep: vec![[0.2, -1.3, 1.6, 0.0, 1.3, 0.0]],
+        ..config()
+    });
+    c.ends_out_of_view = 1;
+    c.robot.position = SCAN;
+    c.step(MS);
+    c.step(400 * MS);
+    c.reconnect(PlanStatus::Ok, &[[0.2, -1.3, 1.6, 0.0, 1.3, 0.0]]);
+    c.run_motion(Motion::ToScan);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 2);
+    pick(&mut c);
+    assert_eq!(c.seq.state(), SequencerState::ToScanPose);
+    let r = *c.requests.last().unwrap();
+    assert_eq!((r.kind, r.goal), (PlanKind::Reconnect as u32, SCAN));
 }
 
 #[test]
