@@ -51,6 +51,47 @@ impl Stats {
     }
 }
 
+/// Robot time by [`PickSegment`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct SegmentTimes {
+    /// Start to the grasp.
+    pub approach: Stats,
+    /// The grasp to the place pose: lift, transfer and putting down.
+    pub transfer: Stats,
+    /// Up from the place pose, and back to the scan pose.
+    pub retreat: Stats,
+}
+
+/// The robot time of `plan`'s segments (approach, transfer, retreat) as the sequencer runs
+/// them: each run of blended waypoints up to the stop that ends it as one blended path, each
+/// stop after a stop as a line from rest to rest.
+pub fn robot_time(planner: &PickPlanner, plan: &PickPlan) -> Result<[f64; 3], String> {
+    let model = &planner.params().execution;
+    let wps = &plan.waypoints;
+    let mut times = [0.0; 3];
+    let Some(first) = wps.first() else {
+        return Ok(times);
+    };
+    let mut at = first.position;
+    let mut run: Vec<Joints> = Vec::new();
+    for w in &wps[1..] {
+        run.push(w.position);
+        if w.stop == 0 {
+            continue;
+        }
+        let mode = if run.len() > 1 {
+            kiste_motion_generator::follower::PathMode::Blend
+        } else {
+            kiste_motion_generator::follower::PathMode::StopAtEach
+        };
+        let segment = (w.segment as usize).min(2);
+        times[segment] += model.run_time(&at, &run, mode)?;
+        at = w.position;
+        run.clear();
+    }
+    Ok(times)
+}
+
 /// What `kiste bench planner` prints (JSON).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct PlannerBenchReport {
@@ -84,6 +125,11 @@ pub struct PlannerBenchReport {
     pub waypoints: Stats,
     /// Candidates tried per solved query.
     pub candidates_tried: Stats,
+    /// Robot time of each solved plan, run as the sequencer sends it (blended runs blended,
+    /// the other waypoints stopped at) by the motion generator's follower, s.
+    pub robot_time_s: Stats,
+    /// The same by segment: start to grasp, grasp to the place pose, the retreat, s.
+    pub robot_time_by_segment_s: SegmentTimes,
     /// Visible faces with a complete pick from the scan pose (three grasps on the face
     /// alone): how much of the pile the arm with this gripper can take right now.
     pub pickable_faces: usize,
@@ -313,6 +359,7 @@ pub fn run_bench_in(
     let (mut first, mut total_t, mut raw, mut short, mut wps, mut tried, mut red) =
         (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut plans = Vec::new();
+    let (mut robot, mut by_segment) = (Vec::new(), [Vec::new(), Vec::new(), Vec::new()]);
     let nf = world.faces.len();
     let truth = CellGeometry::from_scene(&world.scene).map_err(|e| e.to_string())?;
     for q in 0..queries {
@@ -363,6 +410,15 @@ pub fn run_bench_in(
                 red.push(100.0 * (1.0 - plan.length / plan.raw_length.max(1e-12)));
                 wps.push(plan.waypoints.len() as f64);
                 tried.push(plan.tried as f64);
+                match robot_time(planner, &plan) {
+                    Ok(t) => {
+                        robot.push(t.iter().sum());
+                        for (all, t) in by_segment.iter_mut().zip(t) {
+                            all.push(t);
+                        }
+                    }
+                    Err(e) => report.failures.push(format!("query {q}: robot time: {e}")),
+                }
                 let parcel = world.faces[face_of[plan.rank]].0;
                 if let Some(contact) = true_scene_contact(&world, &truth, parcel, &plan) {
                     report.true_scene_contacts += 1;
@@ -389,6 +445,12 @@ pub fn run_bench_in(
     report.shortcut_reduction_percent = Stats::of(&red).mean;
     report.waypoints = Stats::of(&wps);
     report.candidates_tried = Stats::of(&tried);
+    report.robot_time_s = Stats::of(&robot);
+    report.robot_time_by_segment_s = SegmentTimes {
+        approach: Stats::of(&by_segment[0]),
+        transfer: Stats::of(&by_segment[1]),
+        retreat: Stats::of(&by_segment[2]),
+    };
     Ok((report, plans))
 }
 

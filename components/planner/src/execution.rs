@@ -304,16 +304,118 @@ impl ExecutionModel {
         waypoints: &[Joints],
         check_step: f64,
     ) -> Result<bool, String> {
-        let motion_free = |a: &Joints, b: &Joints| validity.motion_free(a, b, check_step);
+        self.run_free(validity, start, waypoints, check_step, PathMode::Blend)
+    }
+
+    /// Whether the generator, at rest at `start` and stopping at each of `waypoints`, may
+    /// lose its stream anywhere on the way: the robot runs on the straight lines between
+    /// them, but the driver's ramp (after its delay) stops it later than the generator's own
+    /// profile would, so a stream lost as the robot slows down for a waypoint brakes it past
+    /// that waypoint, along the line. Every cycle, the stretch past the waypoint the robot
+    /// heads for up to where it would come to rest, if it reaches past it, is checked with
+    /// `validity` (a blended run's braking lines are checked the same way,
+    /// [`ExecutionModel::blend_free`]); the lines between the waypoints are the caller's to
+    /// check (a lost stream is a fault: its braking may use up a padding the lines keep, so
+    /// `validity` may be the unpadded check).
+    ///
+    /// ```
+    /// use kiste_planner::StateValidity;
+    /// use kiste_planner::execution::ExecutionModel;
+    ///
+    /// /// Axis 1 may not go beyond the value.
+    /// struct Ceiling(f64);
+    /// impl StateValidity for Ceiling {
+    ///     fn is_free(&self, q: &[f64; 6]) -> bool {
+    ///         q[0] <= self.0
+    ///     }
+    /// }
+    /// let model = ExecutionModel::default();
+    /// let start = [0.0, -1.5, 1.5, 0.0, 1.0, 0.0];
+    /// let goal = [1.0, -1.5, 1.5, 0.0, 1.0, 0.0];
+    /// // The line ends 1 cm before the obstacle, but a stream lost on the way to the goal
+    /// // brakes the robot beyond it, into the obstacle.
+    /// assert!(!model.stops_free(&Ceiling(1.01), &start, &[goal], 0.005).unwrap());
+    /// assert!(model.stops_free(&Ceiling(1.1), &start, &[goal], 0.005).unwrap());
+    /// ```
+    pub fn stops_free<V: StateValidity + ?Sized>(
+        &self,
+        validity: &V,
+        start: &Joints,
+        waypoints: &[Joints],
+        check_step: f64,
+    ) -> Result<bool, String> {
+        self.run_free(validity, start, waypoints, check_step, PathMode::StopAtEach)
+    }
+
+    /// How long the generator takes from rest at `start` through `waypoints` in `mode` to
+    /// rest at the last one (s): the robot time of one path as the sequencer sends it. `Err`
+    /// if the follower refuses the path, or it does not end within two minutes.
+    ///
+    /// ```
+    /// use kiste_motion_generator::follower::PathMode;
+    /// use kiste_planner::execution::ExecutionModel;
+    ///
+    /// let model = ExecutionModel::default();
+    /// let start = [0.0, -1.5, 1.5, 0.0, 1.0, 0.0];
+    /// let mid = [0.5, -1.5, 1.5, 0.0, 1.0, 0.0];
+    /// let goal = [1.0, -1.5, 1.5, 0.0, 1.0, 0.0];
+    /// let stopping = model.run_time(&start, &[mid, goal], PathMode::StopAtEach).unwrap();
+    /// let blended = model.run_time(&start, &[mid, goal], PathMode::Blend).unwrap();
+    /// // Axis 1 turns 1 rad at up to 3 rad/s² and 30 rad/s³: about 1.4 s, longer with a
+    /// // stop halfway.
+    /// assert!(blended > 1.2 && blended < 1.6, "{blended}");
+    /// assert!(stopping > blended + 0.2, "{stopping} vs {blended}");
+    /// ```
+    pub fn run_time(
+        &self,
+        start: &Joints,
+        waypoints: &[Joints],
+        mode: PathMode,
+    ) -> Result<f64, String> {
         if waypoints.is_empty() {
-            return Ok(true);
+            return Ok(0.0);
         }
-        // The resent rest of a lost path runs on the straight lines between the waypoints.
-        for i in 1..waypoints.len() {
-            if !motion_free(&waypoints[i - 1], &waypoints[i]) {
-                return Ok(false);
+        let mut follower = self.follower(start, waypoints, mode)?;
+        let cycles = (MAX_RUN_S / self.cycle_time) as usize;
+        for cycle in 1..=cycles {
+            match follower.update().state {
+                MotionState::Done => return Ok(cycle as f64 * self.cycle_time),
+                MotionState::Moving => {}
+                s => return Err(format!("the follower stopped on its own ({s:?})")),
             }
         }
+        Err(format!("not done within {MAX_RUN_S} s"))
+    }
+
+    /// [`ExecutionModel::blend_free`] for a run whose waypoints before `split` are checked
+    /// with `first` and the others with `second`: while the robot heads for waypoint `i`, its
+    /// motion, its braking line and the line back to `i` are checked with the check of `i`.
+    /// (The transfer with its padding, then the way down onto the table without it.)
+    pub fn blend_free_split<A: StateValidity + ?Sized, B: StateValidity + ?Sized>(
+        &self,
+        (first, second, split): (&A, &B, usize),
+        start: &Joints,
+        waypoints: &[Joints],
+        check_step: f64,
+    ) -> Result<bool, String> {
+        let motion_free = |heading: usize, a: &Joints, b: &Joints| {
+            if heading < split {
+                first.motion_free(a, b, check_step)
+            } else {
+                second.motion_free(a, b, check_step)
+            }
+        };
+        self.run_checked(&motion_free, start, waypoints, PathMode::Blend)
+    }
+
+    /// The generator's follower at rest at `start`, given `waypoints` in `mode` (`Err` if it
+    /// refuses them).
+    fn follower(
+        &self,
+        start: &Joints,
+        waypoints: &[Joints],
+        mode: PathMode,
+    ) -> Result<PathFollower, String> {
         let config = GeneratorConfig {
             cycle_time: self.cycle_time,
             max_waypoints: waypoints.len(),
@@ -326,15 +428,67 @@ impl ExecutionModel {
                 id: 1,
                 waypoints,
                 speed_scale: self.speed_scale,
-                mode: PathMode::Blend,
+                mode,
             })
             .map_err(|e| format!("{e:?}"))?;
+        Ok(follower)
+    }
+
+    fn run_free<V: StateValidity + ?Sized>(
+        &self,
+        validity: &V,
+        start: &Joints,
+        waypoints: &[Joints],
+        check_step: f64,
+        mode: PathMode,
+    ) -> Result<bool, String> {
+        let motion_free = |_: usize, a: &Joints, b: &Joints| validity.motion_free(a, b, check_step);
+        self.run_checked(&motion_free, start, waypoints, mode)
+    }
+
+    /// The follower's run through `waypoints` in `mode`, checked by `motion_free(heading, a,
+    /// b)`: whether the motion `a → b` is free while the robot heads for waypoint `heading`.
+    fn run_checked(
+        &self,
+        motion_free: &dyn Fn(usize, &Joints, &Joints) -> bool,
+        start: &Joints,
+        waypoints: &[Joints],
+        mode: PathMode,
+    ) -> Result<bool, String> {
+        if waypoints.is_empty() {
+            return Ok(true);
+        }
+        let stopping = mode == PathMode::StopAtEach;
+        // The resent rest of a lost path runs on the straight lines between the waypoints.
+        for i in (1..waypoints.len()).filter(|_| !stopping) {
+            if !motion_free(i, &waypoints[i - 1], &waypoints[i]) {
+                return Ok(false);
+            }
+        }
+        let mut follower = self.follower(start, waypoints, mode)?;
         let mut last = *start;
         let cycles = (MAX_RUN_S / self.cycle_time) as usize;
         for cycle in 1..=cycles {
             let sp = *follower.update();
             let heading = sp.progress.waypoint.min(waypoints.len() - 1);
-            if !motion_free(&last, &sp.position) {
+            if stopping {
+                // On the straight line into the waypoint (checked above) the robot also
+                // brakes: only where it would stop past the waypoint is new.
+                if sp.state == MotionState::Moving {
+                    let stop = self.braking_stop(&sp.position, &sp.velocity, &sp.acceleration);
+                    let to = &waypoints[heading];
+                    let from = if heading == 0 {
+                        start
+                    } else {
+                        &waypoints[heading - 1]
+                    };
+                    let past: f64 = (0..6).map(|i| (stop[i] - to[i]) * (to[i] - from[i])).sum();
+                    if past > 0.0 && !motion_free(heading, to, &stop) {
+                        tracing::debug!(cycle, heading, "a stop here brakes past the waypoint");
+                        return Ok(false);
+                    }
+                }
+            } else if !motion_free(heading, &last, &sp.position) {
                 return Ok(false);
             }
             // A stream lost here brakes the robot on the straight line it is moving along:
@@ -342,13 +496,16 @@ impl ExecutionModel {
             // stopped to the waypoint it was heading for (planned around what blocks the
             // straight line): the straight line from the set-point there is checked, so a way
             // back exists where the robot is still slow.
-            if cycle.is_multiple_of(RESUME_CHECK_EVERY) && sp.state == MotionState::Moving {
+            if !stopping
+                && cycle.is_multiple_of(RESUME_CHECK_EVERY)
+                && sp.state == MotionState::Moving
+            {
                 let stop = self.braking_stop(&sp.position, &sp.velocity, &sp.acceleration);
-                if !motion_free(&sp.position, &stop) {
+                if !motion_free(heading, &sp.position, &stop) {
                     tracing::debug!(cycle, heading, "a stop here brakes into an obstacle");
                     return Ok(false);
                 }
-                if !motion_free(&sp.position, &waypoints[heading]) {
+                if !motion_free(heading, &sp.position, &waypoints[heading]) {
                     return Ok(false);
                 }
             }

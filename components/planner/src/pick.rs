@@ -200,6 +200,10 @@ pub enum CandidateFailure {
     NoPath(PickSegment, RrtError),
     /// More waypoints than `max_waypoints`.
     TooManyWaypoints(usize),
+    /// A run of this segment that stops at each waypoint would, if the set-point stream
+    /// were lost on the way, brake the robot past a waypoint into an obstacle
+    /// ([`ExecutionModel::stops_free`]).
+    UnsafeStop(PickSegment),
     /// The request's deadline passed.
     Timeout,
 }
@@ -643,6 +647,49 @@ fn blended_pieces(
 /// joint-space lines between the thinned waypoints are free (`lines`, from the stop before):
 /// a lift out of a narrow pit, where no blend is free, runs through every `every`-th
 /// waypoint, or every half as many, instead of stopping at each of its 3 cm steps.
+/// How often a stop-at-each line is halved at most where a stop on it would brake past its
+/// end into an obstacle ([`safe_stops`]).
+const STOP_SPLITS: usize = 3;
+
+/// The stops `wps` from `from` with each line that is not safe to stop on (`stoppable`: a
+/// stream lost on the way brakes the robot past its end into an obstacle) halved, and the
+/// halves again, up to `splits` times: the robot comes to each stop slower, and brakes
+/// shorter. `None` if a line is still unsafe then. (A stop in the middle of a line the robot
+/// runs anyway brakes it along the line, which is free.)
+fn safe_stops(
+    from: &Joints,
+    wps: &[Joints],
+    splits: usize,
+    stoppable: &dyn Fn(&Joints, &[Joints]) -> bool,
+) -> Option<Vec<Joints>> {
+    fn line(
+        a: &Joints,
+        b: &Joints,
+        splits: usize,
+        stoppable: &dyn Fn(&Joints, &[Joints]) -> bool,
+        out: &mut Vec<Joints>,
+    ) -> bool {
+        if stoppable(a, std::slice::from_ref(b)) {
+            out.push(*b);
+            return true;
+        }
+        if splits == 0 {
+            return false;
+        }
+        let mid: Joints = std::array::from_fn(|i| 0.5 * (a[i] + b[i]));
+        line(a, &mid, splits - 1, stoppable, out) && line(&mid, b, splits - 1, stoppable, out)
+    }
+    let mut out = Vec::with_capacity(wps.len());
+    let mut at = *from;
+    for b in wps {
+        if !line(&at, b, splits, stoppable, &mut out) {
+            return None;
+        }
+        at = *b;
+    }
+    Some(out)
+}
+
 fn run_pieces(
     from: &Joints,
     run: &[Joints],
@@ -2106,6 +2153,20 @@ impl PickPlanner {
             (PickSegment::Retreat, q_place, &up_line, &empty_after),
             (PickSegment::Retreat, q_up, &r[1..], &empty_after),
         ];
+        // A stream lost on a run that stops at each waypoint brakes the robot past the one it
+        // slows down for, along its line: checked without the padding of the free-space parts
+        // (a fault may use up the margin, not reach the obstacle; their paths, shortcut,
+        // pass obstacles at the padding's distance, and every stop past a corner would
+        // enter it).
+        let braking: [&dyn StateValidity; 7] = [
+            &unpadded,
+            &touching,
+            lift_validity,
+            &placing,
+            &placing,
+            &unpadded,
+            &unpadded,
+        ];
         // A straight motion's waypoints are `cartesian_step` apart: blended through all of
         // them the generator must be able to stop within each short step, so it crawls.
         // Every `thin`-th of them (and the last) is tried first, then every half as many
@@ -2129,10 +2190,42 @@ impl PickPlanner {
         // generator killed mid-retreat then left the robot braked near the drop-off with
         // the resent path cutting into the table, and a lift blended into the transfer swings
         // the held parcel — only an estimate from the scan — sideways while it is still in
-        // the container.)
+        // the container.) One merge is tried: the transfer and the way down onto the table as
+        // one blended run, kept where the generator's blended trajectory through both is free
+        // with the check of each (the transfer's padded, the way down's not: braking towards
+        // the table, the padded parcel would reach it), which saves the stop above the table.
+        let onto_table: Vec<Joints> = t[1..]
+            .iter()
+            .chain(&thinned(&down_line, thin))
+            .copied()
+            .collect();
+        let onto_table_blended = t.len() > 1
+            && p.execution
+                .blend_free_split(
+                    (transfer_checker, &placing, t.len() - 1),
+                    &q_lifted,
+                    &onto_table,
+                    step,
+                )
+                .unwrap_or(false);
         for (k, (seg, from, run, validity)) in parts.into_iter().enumerate() {
-            if run.is_empty() {
-                // No way back to the scan pose (the pick ends out of the sensors' view).
+            if run.is_empty() || (k == 4 && onto_table_blended) {
+                // No way back to the scan pose (the pick ends out of the sensors' view), or
+                // the way down was blended with the transfer.
+                continue;
+            }
+            if k == 3 && onto_table_blended {
+                tracing::debug!(
+                    candidate = c.id,
+                    waypoints = onto_table.len(),
+                    "run assembled: the transfer blended into the way down"
+                );
+                blended += 1;
+                runs += 1;
+                for (i, q) in onto_table.iter().enumerate() {
+                    let part = if i + 1 < t.len() { 3 } else { 4 };
+                    push(&mut wps, part, seg, q, i + 1 == onto_table.len());
+                }
                 continue;
             }
             // The grasp and the place pose open their segments as a stop where the robot is.
@@ -2144,6 +2237,11 @@ impl PickPlanner {
                     .blend_free(validity, from, wps, step)
                     .unwrap_or(false)
             };
+            let stoppable = |from: &Joints, wps: &[Joints]| {
+                p.execution
+                    .stops_free(braking[k], from, wps, step)
+                    .unwrap_or(false)
+            };
             // Free-space paths (parts 0, 3, 6) are blended through all their waypoints.
             let every = if matches!(k, 0 | 3 | 6) { 1 } else { thin };
             let lines = |from: &Joints, wps: &[Joints]| {
@@ -2151,8 +2249,29 @@ impl PickPlanner {
                     .chain(wps)
                     .zip(wps)
                     .all(|(a, b)| validity.motion_free(a, b, step))
+                    && stoppable(from, wps)
             };
-            let pieces = run_pieces(&from, run, every, MAX_SPLITS, &free, &lines);
+            let mut pieces = run_pieces(&from, run, every, MAX_SPLITS, &free, &lines);
+            // A piece that stops at each waypoint must be safe to stop anywhere, as a
+            // blended one is: the driver's ramp brakes the robot past a waypoint it was
+            // slowing down for. Where one would brake past a waypoint into an obstacle, the
+            // line into it is split: the robot comes slower to each stop.
+            let mut piece_start = from;
+            for (chosen, blend) in &mut pieces {
+                if !*blend && !stoppable(&piece_start, chosen) {
+                    let Some(safe) = safe_stops(&piece_start, chosen, STOP_SPLITS, &stoppable)
+                    else {
+                        tracing::debug!(
+                            candidate = c.id,
+                            part = k,
+                            "a stream lost on a stop-at-each run brakes into an obstacle"
+                        );
+                        return Err(CandidateFailure::UnsafeStop(seg));
+                    };
+                    *chosen = safe;
+                }
+                piece_start = *chosen.last().unwrap_or(&piece_start);
+            }
             blended += pieces.iter().filter(|(_, blend)| *blend).count();
             runs += pieces.len();
             for (chosen, blend) in &pieces {
@@ -2230,7 +2349,7 @@ impl PickPlanner {
 
 #[cfg(test)]
 mod tests {
-    use super::{Rectangle, blended_pieces, run_pieces, thinned};
+    use super::{Rectangle, blended_pieces, run_pieces, safe_stops, thinned};
 
     #[test]
     fn the_smallest_rectangle_around_a_turned_one_is_that_one() {
@@ -2307,6 +2426,34 @@ mod tests {
                 (thinned(&run[8..], 4), true)
             ]
         );
+    }
+
+    #[test]
+    fn lines_unsafe_to_stop_on_are_halved_until_they_are() {
+        // A stop on a line brakes the robot 0.1 of the line's length past its end (faster
+        // on a longer line); axis 1 may not pass 1.02.
+        let stoppable = |from: &[f64; 6], wps: &[[f64; 6]]| {
+            let mut at = from[0];
+            wps.iter().all(|b| {
+                let past = b[0] + 0.1 * (b[0] - at);
+                at = b[0];
+                past <= 1.02
+            })
+        };
+        let q = |a1: f64| [a1, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let from = q(0.0);
+        // To 0.5 and on to 1.0: the second line (0.5 long) brakes to 1.05; its last half
+        // (0.25) to 1.025, its last quarter to 1.0125: split twice.
+        let safe = safe_stops(&from, &[q(0.5), q(1.0)], 3, &stoppable).unwrap();
+        let a1: Vec<f64> = safe.iter().map(|w| w[0]).collect();
+        assert_eq!(a1, [0.5, 0.75, 0.875, 1.0]);
+        // Already safe: unchanged.
+        assert_eq!(
+            safe_stops(&from, &[q(0.9)], 3, &stoppable).unwrap(),
+            [q(0.9)]
+        );
+        // Not safe even at an eighth of the line.
+        assert!(safe_stops(&from, &[q(1.02)], 3, &stoppable).is_none());
     }
 
     #[test]

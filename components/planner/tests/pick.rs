@@ -80,12 +80,21 @@ fn small_benchmark_solves_every_query_and_reports_its_fields() {
         "length_after_shortcut_rad",
         "shortcut_reduction_percent",
         "snapshot_boxes",
+        "robot_time_s",
+        "robot_time_by_segment_s",
     ] {
         assert!(json.get(field).is_some(), "field {field} missing");
     }
     for stat in ["median", "p99"] {
         assert!(json["time_to_first_solution_s"][stat].as_f64().unwrap() > 0.0);
     }
+    // Every segment moves the robot; together they are the pick's robot time.
+    let t = &report.robot_time_by_segment_s;
+    for s in [t.approach, t.transfer, t.retreat] {
+        assert!(s.median > 0.1, "{t:?}");
+    }
+    let sum = t.approach.mean + t.transfer.mean + t.retreat.mean;
+    assert!((report.robot_time_s.mean - sum).abs() < 1e-6);
     assert_eq!(report.total, 5);
     assert_eq!(report.solved, report.total, "{:?}", report.failures);
     // Replayed against the true scene (true parcels, the true grasped parcel at the cup),
@@ -245,6 +254,26 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
                     .first_collision_on_segment(w, a, b, step, q)
                     .unwrap()
                     .map(|(t, c)| (t, robot.describe(w, &c)))
+            );
+        }
+        // A stream lost on a stop-to-stop edge brakes the robot along it, past its end if it
+        // was slowing down for it: free there too.
+        let model = &planner.params().execution;
+        for i in 0..wps.len() - 1 {
+            if wps[i].stop == 0 || wps[i + 1].stop == 0 {
+                continue;
+            }
+            let (w, q) = part(i);
+            let check = kiste_planner::Checker {
+                robot,
+                world: w,
+                query: *q,
+            };
+            let (a, b) = (&wps[i].position, &wps[i + 1].position);
+            assert!(
+                model.stops_free(&check, a, &[*b], step).unwrap(),
+                "a stop on edge {i} ({:?}) brakes into an obstacle",
+                seg[i + 1]
             );
         }
         // Every blended run (waypoints with stop 0 up to the stop that ends it), as the
