@@ -387,25 +387,25 @@ impl ExecutionModel {
         Err(format!("not done within {MAX_RUN_S} s"))
     }
 
-    /// [`ExecutionModel::blend_free`] for a run whose waypoints before `split` are checked
-    /// with `first` and the others with `second`: while the robot heads for waypoint `i`, its
-    /// motion, its braking line and the line back to `i` are checked with the check of `i`.
-    /// (The transfer with its padding, then the way down onto the table without it.)
-    pub fn blend_free_split<A: StateValidity + ?Sized, B: StateValidity + ?Sized>(
+    /// [`ExecutionModel::blend_free`] with a lost stream's braking lines checked with
+    /// `braking` instead of `validity`: the same check without the padding of the normal
+    /// motion, as a stop-at-each run's ([`ExecutionModel::stops_free`]) — a lost stream is a
+    /// fault that may use up the margin, not reach the obstacle.
+    pub fn blend_free_braking<V: StateValidity + ?Sized, B: StateValidity + ?Sized>(
         &self,
-        (first, second, split): (&A, &B, usize),
+        validity: &V,
+        braking: &B,
         start: &Joints,
         waypoints: &[Joints],
         check_step: f64,
     ) -> Result<bool, String> {
-        let motion_free = |heading: usize, a: &Joints, b: &Joints| {
-            if heading < split {
-                first.motion_free(a, b, check_step)
-            } else {
-                second.motion_free(a, b, check_step)
-            }
-        };
-        self.run_checked(&motion_free, start, waypoints, PathMode::Blend)
+        self.run_checked(
+            &|a, b| validity.motion_free(a, b, check_step),
+            &|a, b| braking.motion_free(a, b, check_step),
+            start,
+            waypoints,
+            PathMode::Blend,
+        )
     }
 
     /// The generator's follower at rest at `start`, given `waypoints` in `mode` (`Err` if it
@@ -442,15 +442,17 @@ impl ExecutionModel {
         check_step: f64,
         mode: PathMode,
     ) -> Result<bool, String> {
-        let motion_free = |_: usize, a: &Joints, b: &Joints| validity.motion_free(a, b, check_step);
-        self.run_checked(&motion_free, start, waypoints, mode)
+        let motion_free = |a: &Joints, b: &Joints| validity.motion_free(a, b, check_step);
+        self.run_checked(&motion_free, &motion_free, start, waypoints, mode)
     }
 
-    /// The follower's run through `waypoints` in `mode`, checked by `motion_free(heading, a,
-    /// b)`: whether the motion `a → b` is free while the robot heads for waypoint `heading`.
+    /// The follower's run through `waypoints` in `mode`: its motion checked by
+    /// `motion_free(a, b)` (whether the motion `a → b` is free), a lost stream's braking by
+    /// `braking_free`.
     fn run_checked(
         &self,
-        motion_free: &dyn Fn(usize, &Joints, &Joints) -> bool,
+        motion_free: &dyn Fn(&Joints, &Joints) -> bool,
+        braking_free: &dyn Fn(&Joints, &Joints) -> bool,
         start: &Joints,
         waypoints: &[Joints],
         mode: PathMode,
@@ -461,7 +463,7 @@ impl ExecutionModel {
         let stopping = mode == PathMode::StopAtEach;
         // The resent rest of a lost path runs on the straight lines between the waypoints.
         for i in (1..waypoints.len()).filter(|_| !stopping) {
-            if !motion_free(i, &waypoints[i - 1], &waypoints[i]) {
+            if !motion_free(&waypoints[i - 1], &waypoints[i]) {
                 return Ok(false);
             }
         }
@@ -483,12 +485,12 @@ impl ExecutionModel {
                         &waypoints[heading - 1]
                     };
                     let past: f64 = (0..6).map(|i| (stop[i] - to[i]) * (to[i] - from[i])).sum();
-                    if past > 0.0 && !motion_free(heading, to, &stop) {
+                    if past > 0.0 && !braking_free(to, &stop) {
                         tracing::debug!(cycle, heading, "a stop here brakes past the waypoint");
                         return Ok(false);
                     }
                 }
-            } else if !motion_free(heading, &last, &sp.position) {
+            } else if !motion_free(&last, &sp.position) {
                 return Ok(false);
             }
             // A stream lost here brakes the robot on the straight line it is moving along:
@@ -501,11 +503,11 @@ impl ExecutionModel {
                 && sp.state == MotionState::Moving
             {
                 let stop = self.braking_stop(&sp.position, &sp.velocity, &sp.acceleration);
-                if !motion_free(heading, &sp.position, &stop) {
+                if !braking_free(&sp.position, &stop) {
                     tracing::debug!(cycle, heading, "a stop here brakes into an obstacle");
                     return Ok(false);
                 }
-                if !motion_free(heading, &sp.position, &waypoints[heading]) {
+                if !motion_free(&sp.position, &waypoints[heading]) {
                     return Ok(false);
                 }
             }
@@ -634,6 +636,18 @@ mod tests {
         let tube = Tube([start, corner, goal], 0.06);
         let m = ExecutionModel::default();
         assert!(!m.blend_free(&tube, &start, &[corner, goal], 0.005).unwrap());
+        // With the braking lines checked in a wider tube (the check without the padding),
+        // the run blends; the trajectory itself is still held to the narrow one.
+        let wide = Tube([start, corner, goal], 0.1);
+        assert!(
+            m.blend_free_braking(&tube, &wide, &start, &[corner, goal], 0.005)
+                .unwrap()
+        );
+        let narrow = Tube([start, corner, goal], 0.01);
+        assert!(
+            !m.blend_free_braking(&narrow, &wide, &start, &[corner, goal], 0.005)
+                .unwrap()
+        );
         // The same check with a driver that stops on the spot: the trajectory alone is free.
         let instant = m
             .with_brake(BrakeConfig {

@@ -1541,12 +1541,13 @@ impl PickPlanner {
         if !validity.is_free(goal) {
             return Err(ReconnectFailure::GoalInCollision);
         }
-        if validity.motion_free(from, goal, p.rrt.check_step) {
-            return Ok(vec![*goal]);
-        }
-        let mut path = rrt_connect(validity, &self.bounds, from, goal, &p.rrt, rng, deadline)
-            .map_err(|_| ReconnectFailure::NoPath)?
-            .waypoints;
+        let mut path = if validity.motion_free(from, goal, p.rrt.check_step) {
+            vec![*from, *goal]
+        } else {
+            rrt_connect(validity, &self.bounds, from, goal, &p.rrt, rng, deadline)
+                .map_err(|_| ReconnectFailure::NoPath)?
+                .waypoints
+        };
         shortcut(
             validity,
             &mut path,
@@ -1556,7 +1557,25 @@ impl PickPlanner {
             deadline,
         );
         path.remove(0);
-        Ok(path)
+        // The way is run stopping at each waypoint: lines a stream lost on would brake past
+        // their end into an obstacle (without the padding, as in a plan) are halved where
+        // that makes them safe. Where it does not, the way is sent as it is: it is the way
+        // back after a fault, and refusing it would stop the cell where the robot stands.
+        let stoppable = |f: &Joints, w: &[Joints]| {
+            p.execution
+                .stops_free(&unpadded, f, w, p.rrt.check_step)
+                .unwrap_or(false)
+        };
+        match safe_stops(from, &path, STOP_SPLITS, &stoppable) {
+            Some(safe) => Ok(safe),
+            None => {
+                tracing::warn!(
+                    "the way back is sent although a stream lost on it could brake the robot \
+                     past a stop into an obstacle"
+                );
+                Ok(path)
+            }
+        }
     }
 
     /// Which way, and how far, the parcel held as `held` at `grasp` must move before it is
@@ -2153,11 +2172,11 @@ impl PickPlanner {
             (PickSegment::Retreat, q_place, &up_line, &empty_after),
             (PickSegment::Retreat, q_up, &r[1..], &empty_after),
         ];
-        // A stream lost on a run that stops at each waypoint brakes the robot past the one it
-        // slows down for, along its line: checked without the padding of the free-space parts
-        // (a fault may use up the margin, not reach the obstacle; their paths, shortcut,
-        // pass obstacles at the padding's distance, and every stop past a corner would
-        // enter it).
+        // A stream lost on the way brakes the robot off the checked motion: past the stop it
+        // slows down for, or on a blended run's tangent. That braking is checked without the
+        // padding of the free-space parts (a fault may use up the margin, not reach the
+        // obstacle; their paths, shortcut, pass obstacles at the padding's distance, and
+        // every stop past a corner would enter it).
         let braking: [&dyn StateValidity; 7] = [
             &unpadded,
             &touching,
@@ -2192,8 +2211,8 @@ impl PickPlanner {
         // the held parcel — only an estimate from the scan — sideways while it is still in
         // the container.) One merge is tried: the transfer and the way down onto the table as
         // one blended run, kept where the generator's blended trajectory through both is free
-        // with the check of each (the transfer's padded, the way down's not: braking towards
-        // the table, the padded parcel would reach it), which saves the stop above the table.
+        // with the transfer's padded check (its braking lines without the padding), which
+        // saves the stop above the table.
         let onto_table: Vec<Joints> = t[1..]
             .iter()
             .chain(&thinned(&down_line, thin))
@@ -2201,12 +2220,7 @@ impl PickPlanner {
             .collect();
         let onto_table_blended = t.len() > 1
             && p.execution
-                .blend_free_split(
-                    (transfer_checker, &placing, t.len() - 1),
-                    &q_lifted,
-                    &onto_table,
-                    step,
-                )
+                .blend_free_braking(transfer_checker, &placing, &q_lifted, &onto_table, step)
                 .unwrap_or(false);
         for (k, (seg, from, run, validity)) in parts.into_iter().enumerate() {
             if run.is_empty() || (k == 4 && onto_table_blended) {
@@ -2234,7 +2248,7 @@ impl PickPlanner {
             }
             let free = |from: &Joints, wps: &[Joints]| {
                 p.execution
-                    .blend_free(validity, from, wps, step)
+                    .blend_free_braking(validity, braking[k], from, wps, step)
                     .unwrap_or(false)
             };
             let stoppable = |from: &Joints, wps: &[Joints]| {
