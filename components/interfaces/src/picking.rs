@@ -368,9 +368,10 @@ pub struct PickPlanHeader {
     pub rank: u32,
     /// Candidates tried, this one included.
     pub tried: u32,
-    /// 1: the plan ends out of the fixed sensors' view (the planner checked every link and
-    /// the gripper at its last waypoint against its `sensor_view`), so the next scan may be
-    /// taken where it ends; 0: it ends at the scan pose.
+    /// 1: from the place pose on, the robot is out of the fixed sensors' view (the planner
+    /// checked every link and the gripper at the place pose and along the straight retreat
+    /// against its `sensor_view`), and the plan ends at the top of that retreat: the next
+    /// scan may be taken from the release on; 0: the plan ends at the scan pose.
     pub ends_out_of_view: u32,
     /// Zero.
     pub reserved: u32,

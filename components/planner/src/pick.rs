@@ -124,11 +124,11 @@ pub struct PickParams {
     /// Where a pick ends (the scan pose), rad, unless `sensor_view` lets it end earlier.
     pub scan_pose: Joints,
     /// The volume the fixed sensors look through at the container (world frame): a pick
-    /// whose straight retreat from the place pose ends with every link and the gripper
-    /// (grown by `padding`) out of it ends there, and says so
-    /// ([`PickPlan::ends_out_of_view`]): the next scan is taken there, and the next approach
-    /// starts there, instead of a way back to the scan pose first. `None`: every pick ends at
-    /// the scan pose (a camera on the flange must be taken there).
+    /// whose place pose and straight retreat from it keep every link and the gripper (grown
+    /// by `padding`) out of it ends at the top of that retreat, and says so
+    /// ([`PickPlan::ends_out_of_view`]): the next scan is taken from the release on, and the
+    /// next approach starts there, instead of a way back to the scan pose first. `None`:
+    /// every pick ends at the scan pose (a camera on the flange must be taken there).
     pub sensor_view: Option<Aabb>,
     /// RRT-Connect parameters of each free-space segment.
     pub rrt: RrtParams,
@@ -300,8 +300,9 @@ pub struct PickPlan {
     pub part_checks: Vec<PartCheck>,
     /// For each waypoint, the index of its part in `part_checks`.
     pub waypoint_parts: Vec<usize>,
-    /// `true`: the plan ends with the robot out of `sensor_view` after the straight retreat
-    /// from the place pose (no way back to the scan pose): scan there.
+    /// `true`: from the place pose on, the robot is out of `sensor_view`, and the plan ends
+    /// at the top of the straight retreat from it (no way back to the scan pose): the next
+    /// scan may be taken from the release on.
     pub ends_out_of_view: bool,
 }
 
@@ -2078,10 +2079,14 @@ impl PickPlanner {
                 RrtError::StartInCollision,
             ))?;
         let q_up = *up_line.last().expect("at least one step");
-        // Out of the sensors' view there, the pick ends there: the next one starts from it.
-        let ends_out_of_view = p
-            .sensor_view
-            .is_some_and(|view| !self.robot.reaches_into(&q_up, &view, p.padding));
+        // Out of the sensors' view from the place pose on, the pick ends at the top of the
+        // straight retreat (the next one starts from there), and the next scan may be taken
+        // as soon as the parcel is let go.
+        let ends_out_of_view = p.sensor_view.is_some_and(|view| {
+            std::iter::once(&q_place)
+                .chain(&up_line)
+                .all(|q| !self.robot.reaches_into(q, &view, p.padding))
+        });
         let raw_r = if ends_out_of_view {
             vec![q_up]
         } else {

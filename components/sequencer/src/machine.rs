@@ -6,6 +6,8 @@
 //! Idle ─robot seen─▶ ToScanPose ─done, settled─▶ Scanning ─grasp list─▶ Planning
 //!   (ranked list → plan request → plan) ─Ok─▶ Approaching ─done─▶ Gripping (vacuum on)
 //!   ─vacuum ok─▶ Transferring ─done─▶ Releasing (vacuum off) ─▶ Retreating ─done─▶ Scanning …
+//! a plan out of the sensors' view from the place pose on: the next scan is triggered with the
+//!   vacuum off, and the retreat ends in Scanning, where the robot stands (no way back)
 //! with `scan_sweep`: a frame at the scan pose, then ─▶ ToScanPose (next sweep pose) ─settled─▶
 //!   a frame there …, Scanning after the last (the plan starts where the sweep ended)
 //! EmptyContainer ─▶ Done          no grasp / no path / timeout ─▶ new scan
@@ -365,6 +367,11 @@ pub struct Sequencer {
     /// Where a plan ended out of the fixed sensors' view (its header's `ends_out_of_view`,
     /// the end of its retreat): a scan is taken there as at the scan pose.
     out_of_view: Option<Joints>,
+    /// Whether the plan being executed keeps the robot out of the sensors' view from the
+    /// place pose on: the next scan is triggered as the parcel is let go.
+    plan_out_of_view: bool,
+    /// The trigger time of a scan taken during the release and retreat, for the next pick.
+    early_scan: Option<u64>,
     out: Outputs,
 }
 
@@ -396,6 +403,8 @@ impl Sequencer {
             vacuum_missing_since: None,
             scan_frame: 0,
             out_of_view: None,
+            plan_out_of_view: false,
+            early_scan: None,
             out: Outputs::default(),
         })
     }
@@ -591,6 +600,7 @@ impl Sequencer {
     /// To the scan pose, or straight to settling when already there.
     fn go_scan(&mut self, now: u64) {
         self.scan_frame = 0;
+        self.early_scan = None;
         if self.at_scan_pose() {
             let until_ns = now + (self.config.settle_time * 1e9) as u64;
             self.set_phase(Phase::Settling { until_ns }, now);
@@ -1072,7 +1082,9 @@ impl Sequencer {
                     a.rank = request.skip.saturating_add(header.rank);
                 }
                 // A flange camera's sweep begins at the scan pose, whatever the plan says.
-                if header.ends_out_of_view == 1 && self.config.scan_sweep.is_empty() {
+                self.plan_out_of_view =
+                    header.ends_out_of_view == 1 && self.config.scan_sweep.is_empty();
+                if self.plan_out_of_view {
                     self.out_of_view = segments
                         .retreat
                         .last()
@@ -1296,6 +1308,23 @@ impl Sequencer {
             }
             Motion::Transfer => {
                 self.out.vacuum = Some(VacuumCommand { on: 0 });
+                // Out of the sensors' view from here on: the next scan is taken now, while the
+                // parcel is let go and the robot retreats (not after a lost parcel: the cycle
+                // scans anew once it is back).
+                let more = self
+                    .config
+                    .max_picks
+                    .is_none_or(|m| self.counters.picks + 1 < m);
+                if self.plan_out_of_view
+                    && more
+                    && self.attempt.is_some_and(|a| a.failure.is_none())
+                {
+                    self.out.scan = Some(ScanTrigger {
+                        stamp_ns: now,
+                        request_id: self.id(),
+                    });
+                    self.early_scan = Some(now);
+                }
                 let until_ns = now + (self.config.release_time * 1e9) as u64;
                 self.set_phase(Phase::Releasing { until_ns }, now);
             }
@@ -1316,6 +1345,15 @@ impl Sequencer {
                     .is_some_and(|m| self.counters.picks >= m)
                 {
                     self.job_done(now);
+                } else if let Some(trigger_ns) = self.early_scan.take() {
+                    // The scan taken during the release: the next attempt begins now (its
+                    // scan-to-motion is the wait for perception and planning from here).
+                    self.counters.scans += 1;
+                    self.new_attempt(now, false, 0);
+                    self.scan_frame = 0;
+                    self.scan_list = None;
+                    self.scan_ranked = None;
+                    self.set_phase(Phase::Scanning { trigger_ns }, now);
                 } else {
                     self.go_scan(now);
                 }

@@ -441,9 +441,10 @@ fn happy_path_runs_every_state_of_the_cycle_and_reports_the_pick() {
     assert!(c.scans[1].0 > c.scans[0].0, "ids increase");
 }
 
-/// A plan that ends out of the sensors' view: the next scan is taken where its retreat ended
-/// and the next pick planned from there, with no way back to the scan pose first — unless
-/// a flange camera's sweep needs the scan pose.
+/// A plan that keeps the robot out of the sensors' view from the place pose on: the next
+/// scan is taken as the parcel is let go, the next pick planned from where the retreat
+/// ended, with no way back to the scan pose first — unless a flange camera's sweep needs the
+/// scan pose.
 #[test]
 fn a_plan_that_ends_out_of_view_is_followed_by_a_scan_where_it_ends() {
     use PickSegment::*;
@@ -452,7 +453,8 @@ fn a_plan_that_ends_out_of_view_is_followed_by_a_scan_where_it_ends() {
     let mut plan = plan_waypoints();
     plan.pop();
     plan.extend([wp(PLACE, Retreat, 1), wp(UP, Retreat, 1)]);
-    let pick = |c: &mut Cell| {
+    // A pick up to the end of the transfer (the parcel over the table), then the rest.
+    let transfer = |c: &mut Cell| {
         let v = c.vision(VisionStatus::Ok, 5);
         c.ranked(&v, 3);
         c.plan(PlanStatus::Ok, 0, &plan);
@@ -461,6 +463,8 @@ fn a_plan_that_ends_out_of_view_is_followed_by_a_scan_where_it_ends() {
         c.robot.vacuum_ok = 1;
         c.step(100 * MS);
         c.run_motion(Motion::Transfer);
+    };
+    let release_and_retreat = |c: &mut Cell| {
         c.robot.vacuum_ok = 0;
         c.robot.vacuum_on = 0;
         c.step(600 * MS);
@@ -471,27 +475,48 @@ fn a_plan_that_ends_out_of_view_is_followed_by_a_scan_where_it_ends() {
     let mut c = Cell::new(config());
     c.ends_out_of_view = 1;
     c.reach_scan();
-    pick(&mut c);
+    transfer(&mut c);
+    // The next scan as the vacuum goes off, vision's answer while the robot retreats.
+    assert_eq!(c.seq.state(), SequencerState::Releasing);
+    assert_eq!(c.scans.len(), 2);
+    let v = c.vision(VisionStatus::Ok, 5);
+    release_and_retreat(&mut c);
     assert_eq!(c.picks.len(), 1);
     let (paths, requests) = (c.paths.len(), c.requests.len());
-    // Settling where the retreat ended, then the scan there.
-    assert_eq!(c.seq.state(), SequencerState::ToScanPose);
-    c.step(400 * MS);
+    // Back, the cycle goes on with that scan's list.
+    assert_eq!(c.seq.state(), SequencerState::Planning);
     assert_eq!(c.scans.len(), 2);
-    assert_eq!(c.seq.state(), SequencerState::Scanning);
     assert_eq!(
         (c.paths.len(), c.requests.len()),
         (paths, requests),
         "no way back to the scan pose"
     );
-    let v = c.vision(VisionStatus::Ok, 5);
     c.ranked(&v, 3);
-    assert_eq!(c.requests.last().unwrap().start, UP, "planned from there");
-    // A failed plan there: scanned again there.
+    let r = *c.requests.last().unwrap();
+    assert_eq!((r.start, r.cloud_sequence), (UP, v.cloud_sequence), "planned from there");
+    // Its scan-to-motion counts from the end of the last pick.
+    let back_ns = c.picks[0].stamp_ns;
+    c.plan(PlanStatus::Ok, 0, &plan);
+    assert_eq!(c.seq.state(), SequencerState::Approaching);
+    c.run_motion(Motion::Approach);
+    c.robot.vacuum_on = 1;
+    c.robot.vacuum_ok = 1;
+    c.step(100 * MS);
+    c.run_motion(Motion::Transfer);
+    let last_vision = c.vision(VisionStatus::Ok, 5);
+    release_and_retreat(&mut c);
+    assert_eq!(c.picks.len(), 2);
+    let p = c.picks[1];
+    assert!(p.scan_to_motion_s > 0.0 && p.scan_to_motion_s < 1.0, "{p:?}");
+    assert!((p.total_s - (p.stamp_ns - back_ns) as f64 * 1e-9).abs() < 1e-9);
+    // A failed plan where the retreat ended: scanned again there, after settling.
+    assert_eq!(c.seq.state(), SequencerState::Planning);
+    c.ranked(&last_vision, 3);
     c.plan(PlanStatus::NoPath, 0, &[]);
+    let (scans, paths) = (c.scans.len(), c.paths.len());
     c.step(400 * MS);
-    assert_eq!(c.scans.len(), 3);
-    assert_eq!(c.paths.len(), paths);
+    assert_eq!(c.scans.len(), scans + 1);
+    assert_eq!(c.paths.len(), paths, "no way back to the scan pose");
 
     // With a flange camera's sweep the scan starts at the scan pose, whatever the plan says.
     let mut c = Cell::new(SequencerConfig {
@@ -506,7 +531,9 @@ fn a_plan_that_ends_out_of_view_is_followed_by_a_scan_where_it_ends() {
     c.run_motion(Motion::ToScan);
     c.step(400 * MS);
     assert_eq!(c.scans.len(), 2);
-    pick(&mut c);
+    transfer(&mut c);
+    assert_eq!(c.scans.len(), 2, "no scan during the release");
+    release_and_retreat(&mut c);
     assert_eq!(c.seq.state(), SequencerState::ToScanPose);
     let r = *c.requests.last().unwrap();
     assert_eq!((r.kind, r.goal), (PlanKind::Reconnect as u32, SCAN));
