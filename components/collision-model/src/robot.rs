@@ -447,18 +447,7 @@ impl RobotCollider {
         let no_skip = |_: ObstacleKind| false;
         let tool0 = self.base * self.model.fk_tool0(q);
         let tip = self.tool.tip() - query.tool_tip_clearance.max(0.0);
-        for (i, tp) in self.tool.parts.iter().enumerate() {
-            let to = tp.to.min(tip);
-            if to <= tp.from {
-                continue;
-            }
-            let half = (to - tp.from) / 2.0;
-            let prim = Prim::Cylinder {
-                radius: tp.radius,
-                half_height: half,
-            }
-            .padded(pad);
-            let pose = tool0 * Translation3::new(0.0, 0.0, tp.from + half);
+        for (i, prim, pose) in self.tool_parts(&tool0, tip, pad) {
             let part = RobotPart::Tool(i as u32);
             if let Some(obstacle) = world.first_hit(&prim, &pose, &no_skip, zone.as_ref()) {
                 return Ok(Some(Contact { part, obstacle }));
@@ -535,20 +524,35 @@ impl RobotCollider {
         });
         let tool0 = self.base * self.model.fk_tool0(q);
         let tool = self
-            .tool
+            .tool_parts(&tool0, self.tool.tip(), padding)
+            .map(|(_, prim, pose)| prim.aabb(&pose));
+        links.chain(tool).any(|b| b.intersects(region))
+    }
+
+    /// The gripper's parts with the flange at `tool0`, each cut at `tip` along the tool axis
+    /// and grown by `padding`: index, primitive, pose (parts wholly beyond `tip` left out).
+    fn tool_parts<'a>(
+        &'a self,
+        tool0: &'a Isometry3<f64>,
+        tip: f64,
+        padding: f64,
+    ) -> impl Iterator<Item = (usize, Prim, Isometry3<f64>)> + 'a {
+        self.tool
             .parts
             .iter()
-            .filter(|tp| tp.to > tp.from)
-            .map(|tp| {
-                let half = (tp.to - tp.from) / 2.0;
-                let prim = Prim::Cylinder {
-                    radius: tp.radius,
-                    half_height: half,
-                }
-                .padded(padding);
-                prim.aabb(&(tool0 * Translation3::new(0.0, 0.0, tp.from + half)))
-            });
-        links.chain(tool).any(|b| b.intersects(region))
+            .enumerate()
+            .filter_map(move |(i, tp)| {
+                let to = tp.to.min(tip);
+                (to > tp.from).then(|| {
+                    let half = (to - tp.from) / 2.0;
+                    let prim = Prim::Cylinder {
+                        radius: tp.radius,
+                        half_height: half,
+                    }
+                    .padded(padding);
+                    (i, prim, tool0 * Translation3::new(0.0, 0.0, tp.from + half))
+                })
+            })
     }
 
     /// Whether the straight joint-space segment `a → b` is free at every sample no more than

@@ -304,7 +304,7 @@ impl ExecutionModel {
         waypoints: &[Joints],
         check_step: f64,
     ) -> Result<bool, String> {
-        self.run_free(validity, start, waypoints, check_step, PathMode::Blend)
+        self.blend_free_braking(validity, validity, start, waypoints, check_step)
     }
 
     /// Whether the generator, at rest at `start` and stopping at each of `waypoints`, may
@@ -344,7 +344,37 @@ impl ExecutionModel {
         waypoints: &[Joints],
         check_step: f64,
     ) -> Result<bool, String> {
-        self.run_free(validity, start, waypoints, check_step, PathMode::StopAtEach)
+        if waypoints.is_empty() {
+            return Ok(true);
+        }
+        let mut follower = self.follower(start, waypoints, PathMode::StopAtEach)?;
+        let cycles = (MAX_RUN_S / self.cycle_time) as usize;
+        for cycle in 1..=cycles {
+            let sp = *follower.update();
+            match sp.state {
+                MotionState::Done => return Ok(true),
+                MotionState::Moving => {}
+                MotionState::Stopping | MotionState::Aborted | MotionState::Idle => {
+                    return Ok(false);
+                }
+            }
+            // On the straight line into the waypoint the robot brakes along that line: only
+            // where it would come to rest past the waypoint is new.
+            let heading = sp.progress.waypoint.min(waypoints.len() - 1);
+            let stop = self.braking_stop(&sp.position, &sp.velocity, &sp.acceleration);
+            let to = &waypoints[heading];
+            let from = if heading == 0 {
+                start
+            } else {
+                &waypoints[heading - 1]
+            };
+            let past: f64 = (0..6).map(|i| (stop[i] - to[i]) * (to[i] - from[i])).sum();
+            if past > 0.0 && !validity.motion_free(to, &stop, check_step) {
+                tracing::debug!(cycle, heading, "a stop here brakes past the waypoint");
+                return Ok(false);
+            }
+        }
+        Ok(false)
     }
 
     /// How long the generator takes from rest at `start` through `waypoints` in `mode` to
@@ -399,13 +429,52 @@ impl ExecutionModel {
         waypoints: &[Joints],
         check_step: f64,
     ) -> Result<bool, String> {
-        self.run_checked(
-            &|a, b| validity.motion_free(a, b, check_step),
-            &|a, b| braking.motion_free(a, b, check_step),
-            start,
-            waypoints,
-            PathMode::Blend,
-        )
+        let motion_free = |a: &Joints, b: &Joints| validity.motion_free(a, b, check_step);
+        if waypoints.is_empty() {
+            return Ok(true);
+        }
+        // The resent rest of a lost path runs on the straight lines between the waypoints.
+        for i in 1..waypoints.len() {
+            if !motion_free(&waypoints[i - 1], &waypoints[i]) {
+                return Ok(false);
+            }
+        }
+        let mut follower = self.follower(start, waypoints, PathMode::Blend)?;
+        let mut last = *start;
+        let cycles = (MAX_RUN_S / self.cycle_time) as usize;
+        for cycle in 1..=cycles {
+            let sp = *follower.update();
+            let heading = sp.progress.waypoint.min(waypoints.len() - 1);
+            if !motion_free(&last, &sp.position) {
+                return Ok(false);
+            }
+            // A stream lost here brakes the robot on the straight line it is moving along:
+            // that line must be free. The path is then sent again from where the robot
+            // stopped to the waypoint it was heading for (planned around what blocks the
+            // straight line): the straight line from the set-point there is checked, so a way
+            // back exists where the robot is still slow.
+            if cycle.is_multiple_of(RESUME_CHECK_EVERY) && sp.state == MotionState::Moving {
+                let stop = self.braking_stop(&sp.position, &sp.velocity, &sp.acceleration);
+                if !braking.motion_free(&sp.position, &stop, check_step) {
+                    tracing::debug!(cycle, heading, "a stop here brakes into an obstacle");
+                    return Ok(false);
+                }
+                if !motion_free(&sp.position, &waypoints[heading]) {
+                    return Ok(false);
+                }
+            }
+            last = sp.position;
+            match sp.state {
+                MotionState::Done => return Ok(true),
+                MotionState::Moving => {}
+                // A stop or abort the follower started itself (a planning fault): not the run
+                // that was asked for.
+                MotionState::Stopping | MotionState::Aborted | MotionState::Idle => {
+                    return Ok(false);
+                }
+            }
+        }
+        Ok(false)
     }
 
     /// The generator's follower at rest at `start`, given `waypoints` in `mode` (`Err` if it
@@ -432,97 +501,6 @@ impl ExecutionModel {
             })
             .map_err(|e| format!("{e:?}"))?;
         Ok(follower)
-    }
-
-    fn run_free<V: StateValidity + ?Sized>(
-        &self,
-        validity: &V,
-        start: &Joints,
-        waypoints: &[Joints],
-        check_step: f64,
-        mode: PathMode,
-    ) -> Result<bool, String> {
-        let motion_free = |a: &Joints, b: &Joints| validity.motion_free(a, b, check_step);
-        self.run_checked(&motion_free, &motion_free, start, waypoints, mode)
-    }
-
-    /// The follower's run through `waypoints` in `mode`: its motion checked by
-    /// `motion_free(a, b)` (whether the motion `a → b` is free), a lost stream's braking by
-    /// `braking_free`.
-    fn run_checked(
-        &self,
-        motion_free: &dyn Fn(&Joints, &Joints) -> bool,
-        braking_free: &dyn Fn(&Joints, &Joints) -> bool,
-        start: &Joints,
-        waypoints: &[Joints],
-        mode: PathMode,
-    ) -> Result<bool, String> {
-        if waypoints.is_empty() {
-            return Ok(true);
-        }
-        let stopping = mode == PathMode::StopAtEach;
-        // The resent rest of a lost path runs on the straight lines between the waypoints.
-        for i in (1..waypoints.len()).filter(|_| !stopping) {
-            if !motion_free(&waypoints[i - 1], &waypoints[i]) {
-                return Ok(false);
-            }
-        }
-        let mut follower = self.follower(start, waypoints, mode)?;
-        let mut last = *start;
-        let cycles = (MAX_RUN_S / self.cycle_time) as usize;
-        for cycle in 1..=cycles {
-            let sp = *follower.update();
-            let heading = sp.progress.waypoint.min(waypoints.len() - 1);
-            if stopping {
-                // On the straight line into the waypoint (checked above) the robot also
-                // brakes: only where it would stop past the waypoint is new.
-                if sp.state == MotionState::Moving {
-                    let stop = self.braking_stop(&sp.position, &sp.velocity, &sp.acceleration);
-                    let to = &waypoints[heading];
-                    let from = if heading == 0 {
-                        start
-                    } else {
-                        &waypoints[heading - 1]
-                    };
-                    let past: f64 = (0..6).map(|i| (stop[i] - to[i]) * (to[i] - from[i])).sum();
-                    if past > 0.0 && !braking_free(to, &stop) {
-                        tracing::debug!(cycle, heading, "a stop here brakes past the waypoint");
-                        return Ok(false);
-                    }
-                }
-            } else if !motion_free(&last, &sp.position) {
-                return Ok(false);
-            }
-            // A stream lost here brakes the robot on the straight line it is moving along:
-            // that line must be free. The path is then sent again from where the robot
-            // stopped to the waypoint it was heading for (planned around what blocks the
-            // straight line): the straight line from the set-point there is checked, so a way
-            // back exists where the robot is still slow.
-            if !stopping
-                && cycle.is_multiple_of(RESUME_CHECK_EVERY)
-                && sp.state == MotionState::Moving
-            {
-                let stop = self.braking_stop(&sp.position, &sp.velocity, &sp.acceleration);
-                if !braking_free(&sp.position, &stop) {
-                    tracing::debug!(cycle, heading, "a stop here brakes into an obstacle");
-                    return Ok(false);
-                }
-                if !motion_free(&sp.position, &waypoints[heading]) {
-                    return Ok(false);
-                }
-            }
-            last = sp.position;
-            match sp.state {
-                MotionState::Done => return Ok(true),
-                MotionState::Moving => {}
-                // A stop or abort the follower started itself (a planning fault): not the run
-                // that was asked for.
-                MotionState::Stopping | MotionState::Aborted | MotionState::Idle => {
-                    return Ok(false);
-                }
-            }
-        }
-        Ok(false)
     }
 }
 

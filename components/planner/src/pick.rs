@@ -596,6 +596,49 @@ fn thinned(run: &[Joints], every: usize) -> Vec<Joints> {
         .collect()
 }
 
+/// How often a stop-at-each line is halved at most where a stop on it would brake past its
+/// end into an obstacle ([`safe_stops`]).
+const STOP_SPLITS: usize = 3;
+
+/// The stops `wps` from `from` with each line that is not safe to stop on (`stoppable`: a
+/// stream lost on the way brakes the robot past its end into an obstacle) halved, and the
+/// halves again, up to `splits` times: the robot comes to each stop slower, and brakes
+/// shorter. `None` if a line is still unsafe then. (A stop in the middle of a line the robot
+/// runs anyway brakes it along the line, which is free.)
+fn safe_stops(
+    from: &Joints,
+    wps: &[Joints],
+    splits: usize,
+    stoppable: &dyn Fn(&Joints, &[Joints]) -> bool,
+) -> Option<Vec<Joints>> {
+    fn line(
+        a: &Joints,
+        b: &Joints,
+        splits: usize,
+        stoppable: &dyn Fn(&Joints, &[Joints]) -> bool,
+        out: &mut Vec<Joints>,
+    ) -> bool {
+        if stoppable(a, std::slice::from_ref(b)) {
+            out.push(*b);
+            return true;
+        }
+        if splits == 0 {
+            return false;
+        }
+        let mid: Joints = std::array::from_fn(|i| 0.5 * (a[i] + b[i]));
+        line(a, &mid, splits - 1, stoppable, out) && line(&mid, b, splits - 1, stoppable, out)
+    }
+    let mut out = Vec::with_capacity(wps.len());
+    let mut at = *from;
+    for b in wps {
+        if !line(&at, b, splits, stoppable, &mut out) {
+            return None;
+        }
+        at = *b;
+    }
+    Some(out)
+}
+
 /// How the generator runs `run` from a stop at `from`: pieces of waypoints, each blended
 /// (`true`, ending in a stop) or stopping at each waypoint (`false`). The run is tried
 /// blended through every `every`-th of its waypoints, then every half as many (slower: a
@@ -648,49 +691,6 @@ fn blended_pieces(
 /// joint-space lines between the thinned waypoints are free (`lines`, from the stop before):
 /// a lift out of a narrow pit, where no blend is free, runs through every `every`-th
 /// waypoint, or every half as many, instead of stopping at each of its 3 cm steps.
-/// How often a stop-at-each line is halved at most where a stop on it would brake past its
-/// end into an obstacle ([`safe_stops`]).
-const STOP_SPLITS: usize = 3;
-
-/// The stops `wps` from `from` with each line that is not safe to stop on (`stoppable`: a
-/// stream lost on the way brakes the robot past its end into an obstacle) halved, and the
-/// halves again, up to `splits` times: the robot comes to each stop slower, and brakes
-/// shorter. `None` if a line is still unsafe then. (A stop in the middle of a line the robot
-/// runs anyway brakes it along the line, which is free.)
-fn safe_stops(
-    from: &Joints,
-    wps: &[Joints],
-    splits: usize,
-    stoppable: &dyn Fn(&Joints, &[Joints]) -> bool,
-) -> Option<Vec<Joints>> {
-    fn line(
-        a: &Joints,
-        b: &Joints,
-        splits: usize,
-        stoppable: &dyn Fn(&Joints, &[Joints]) -> bool,
-        out: &mut Vec<Joints>,
-    ) -> bool {
-        if stoppable(a, std::slice::from_ref(b)) {
-            out.push(*b);
-            return true;
-        }
-        if splits == 0 {
-            return false;
-        }
-        let mid: Joints = std::array::from_fn(|i| 0.5 * (a[i] + b[i]));
-        line(a, &mid, splits - 1, stoppable, out) && line(&mid, b, splits - 1, stoppable, out)
-    }
-    let mut out = Vec::with_capacity(wps.len());
-    let mut at = *from;
-    for b in wps {
-        if !line(&at, b, splits, stoppable, &mut out) {
-            return None;
-        }
-        at = *b;
-    }
-    Some(out)
-}
-
 fn run_pieces(
     from: &Joints,
     run: &[Joints],
@@ -2214,37 +2214,11 @@ impl PickPlanner {
         // generator killed mid-retreat then left the robot braked near the drop-off with
         // the resent path cutting into the table, and a lift blended into the transfer swings
         // the held parcel — only an estimate from the scan — sideways while it is still in
-        // the container.) One merge is tried: the transfer and the way down onto the table as
-        // one blended run, kept where the generator's blended trajectory through both is free
-        // with the transfer's padded check (its braking lines without the padding), which
-        // saves the stop above the table.
-        let onto_table: Vec<Joints> = t[1..]
-            .iter()
-            .chain(&thinned(&down_line, thin))
-            .copied()
-            .collect();
-        let onto_table_blended = t.len() > 1
-            && p.execution
-                .blend_free_braking(transfer_checker, &placing, &q_lifted, &onto_table, step)
-                .unwrap_or(false);
+        // the container. The transfer blended onto the table saved 0.07 s of a pick in the
+        // benchmark: not worth a part of its own.)
         for (k, (seg, from, run, validity)) in parts.into_iter().enumerate() {
-            if run.is_empty() || (k == 4 && onto_table_blended) {
-                // No way back to the scan pose (the pick ends out of the sensors' view), or
-                // the way down was blended with the transfer.
-                continue;
-            }
-            if k == 3 && onto_table_blended {
-                tracing::debug!(
-                    candidate = c.id,
-                    waypoints = onto_table.len(),
-                    "run assembled: the transfer blended into the way down"
-                );
-                blended += 1;
-                runs += 1;
-                for (i, q) in onto_table.iter().enumerate() {
-                    let part = if i + 1 < t.len() { 3 } else { 4 };
-                    push(&mut wps, part, seg, q, i + 1 == onto_table.len());
-                }
+            if run.is_empty() {
+                // No way back to the scan pose (the pick ends out of the sensors' view).
                 continue;
             }
             // The grasp and the place pose open their segments as a stop where the robot is.
@@ -2268,7 +2242,6 @@ impl PickPlanner {
                     .chain(wps)
                     .zip(wps)
                     .all(|(a, b)| validity.motion_free(a, b, step))
-                    && stoppable(from, wps)
             };
             let mut pieces = run_pieces(&from, run, every, MAX_SPLITS, &free, &lines);
             // A piece that stops at each waypoint must be safe to stop anywhere, as a
@@ -2277,7 +2250,7 @@ impl PickPlanner {
             // line into it is split: the robot comes slower to each stop.
             let mut piece_start = from;
             for (chosen, blend) in &mut pieces {
-                if !*blend && !stoppable(&piece_start, chosen) {
+                if !*blend {
                     let Some(safe) = safe_stops(&piece_start, chosen, STOP_SPLITS, &stoppable)
                     else {
                         tracing::debug!(

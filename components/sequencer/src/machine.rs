@@ -476,7 +476,7 @@ impl Sequencer {
 
     /// Whether the robot is where a scan may be taken: at the scan pose, or where a plan
     /// ended out of the sensors' view.
-    fn at_scan_pose(&self) -> bool {
+    fn at_scan_position(&self) -> bool {
         let near = |pose: &Joints| {
             self.robot.is_some_and(|r| {
                 r.position
@@ -601,7 +601,7 @@ impl Sequencer {
     fn go_scan(&mut self, now: u64) {
         self.scan_frame = 0;
         self.early_scan = None;
-        if self.at_scan_pose() {
+        if self.at_scan_position() {
             let until_ns = now + (self.config.settle_time * 1e9) as u64;
             self.set_phase(Phase::Settling { until_ns }, now);
         } else {
@@ -613,6 +613,14 @@ impl Sequencer {
         }
     }
 
+    /// A new attempt with a new scan, from `now`: the lists of the last scan are forgotten.
+    fn begin_scan_attempt(&mut self, now: u64) {
+        self.counters.scans += 1;
+        self.new_attempt(now, false, 0);
+        self.scan_list = None;
+        self.scan_ranked = None;
+    }
+
     /// Triggers frame `scan_frame` of the scan: at the scan pose the first (a new attempt
     /// begins), then one at each pose of `scan_sweep`, moving on after each; after the last
     /// the sequencer waits for vision's answer to the (fused) cloud.
@@ -620,10 +628,7 @@ impl Sequencer {
         let id = self.id();
         let frame = self.scan_frame;
         if frame == 0 {
-            self.counters.scans += 1;
-            self.new_attempt(now, false, 0);
-            self.scan_list = None;
-            self.scan_ranked = None;
+            self.begin_scan_attempt(now);
         }
         self.out.scan = Some(ScanTrigger {
             stamp_ns: now,
@@ -1348,11 +1353,7 @@ impl Sequencer {
                 } else if let Some(trigger_ns) = self.early_scan.take() {
                     // The scan taken during the release: the next attempt begins now (its
                     // scan-to-motion is the wait for perception and planning from here).
-                    self.counters.scans += 1;
-                    self.new_attempt(now, false, 0);
-                    self.scan_frame = 0;
-                    self.scan_list = None;
-                    self.scan_ranked = None;
+                    self.begin_scan_attempt(now);
                     self.set_phase(Phase::Scanning { trigger_ns }, now);
                 } else {
                     self.go_scan(now);

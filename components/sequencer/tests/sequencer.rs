@@ -493,7 +493,11 @@ fn a_plan_that_ends_out_of_view_is_followed_by_a_scan_where_it_ends() {
     );
     c.ranked(&v, 3);
     let r = *c.requests.last().unwrap();
-    assert_eq!((r.start, r.cloud_sequence), (UP, v.cloud_sequence), "planned from there");
+    assert_eq!(
+        (r.start, r.cloud_sequence),
+        (UP, v.cloud_sequence),
+        "planned from there"
+    );
     // Its scan-to-motion counts from the end of the last pick.
     let back_ns = c.picks[0].stamp_ns;
     c.plan(PlanStatus::Ok, 0, &plan);
@@ -507,7 +511,10 @@ fn a_plan_that_ends_out_of_view_is_followed_by_a_scan_where_it_ends() {
     release_and_retreat(&mut c);
     assert_eq!(c.picks.len(), 2);
     let p = c.picks[1];
-    assert!(p.scan_to_motion_s > 0.0 && p.scan_to_motion_s < 1.0, "{p:?}");
+    assert!(
+        p.scan_to_motion_s > 0.0 && p.scan_to_motion_s < 1.0,
+        "{p:?}"
+    );
     assert!((p.total_s - (p.stamp_ns - back_ns) as f64 * 1e-9).abs() < 1e-9);
     // A failed plan where the retreat ended: scanned again there, after settling.
     assert_eq!(c.seq.state(), SequencerState::Planning);
