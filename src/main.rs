@@ -36,6 +36,8 @@ usage:
   kiste bench collision [--points N] [--checks N]  collision snapshot build time, checks/s (KR 150)
   kiste bench planner [--queries N] [--seed S] [--budget S] [--cell FILE] [--gripper TOOL.ron]
                                             pick planning: solved, time to first solution, path lengths
+  kiste bench reach DEPLOYMENT.ron [--grid NXxNY] [--heights H,H] [--budget S]
+                                            where the deployed planner can pick a lone parcel
   kiste bench loop [--duration D] [--plot FILE.svg]
                                             the 12 ms loop of motion-rsi beside cyclictest
   kiste bench trajectory [--cases N] [--seed S]

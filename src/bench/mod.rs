@@ -5,6 +5,7 @@ mod collision;
 mod ipc;
 pub(crate) mod loop_bench;
 mod planner;
+mod reach;
 mod trajectory;
 mod vision;
 
@@ -19,9 +20,10 @@ pub fn run(args: &[String]) -> i32 {
         Some("vision") => vision::run(&args[1..]),
         Some("trajectory") => trajectory::run(&args[1..]),
         Some("planner") => planner::run(&args[1..]),
+        Some("reach") => reach::run(&args[1..]),
         _ => {
             eprintln!(
-                "usage: kiste bench (ipc | loop | trajectory | vision | cell | planner | collision) [OPTIONS]"
+                "usage: kiste bench (ipc | loop | trajectory | vision | cell | planner | reach | collision) [OPTIONS]"
             );
             2
         }

@@ -182,6 +182,41 @@ impl Default for PlannerConfig {
 }
 
 impl PlannerConfig {
+    /// The pick planner this config describes: the cell file, the robot (the KR 150 unless
+    /// `robot` names a model), the gripper and the planning parameters, checked as the
+    /// component's `configure` checks them (the scan pose within the limits and out of
+    /// `sensor_view`). Tools such as `kiste bench reach` build the deployed planner with it.
+    pub fn planner(&self) -> Result<PickPlanner, String> {
+        let desc = kiste_scene::CellDescription::load(Path::new(&self.cell))
+            .map_err(|e| format!("cell: {e}"))?;
+        let tool = self.gripper.build("gripper").map_err(|e| e.to_string())?;
+        let params = self
+            .params()
+            .map_err(|e| format!("{}: {}", e.field, e.message))?;
+        let planner = if self.robot.is_empty() {
+            PickPlanner::for_cell(&desc, tool, params)
+        } else {
+            let model = kiste_robot_model::RobotModel::load(&self.robot)
+                .map_err(|e| format!("robot: {e}"))?;
+            PickPlanner::for_cell_with_model(&desc, model, tool, params)
+        }
+        .map_err(|e| format!("planner: {e}"))?;
+        if !planner.within_limits(&self.scan_pose) {
+            return Err("scan_pose is outside the robot's joint limits".into());
+        }
+        if let Some(view) = &planner.params().sensor_view
+            && planner
+                .robot()
+                .reaches_into(&self.scan_pose, view, planner.params().padding)
+        {
+            return Err(
+                "scan_pose: the robot reaches into sensor_view there (the scans would see it)"
+                    .into(),
+            );
+        }
+        Ok(planner)
+    }
+
     /// The planning parameters of this config (reads the execution model's limits files, if
     /// any); the error names the field.
     pub fn params(&self) -> Result<PickParams, ConfigError> {
@@ -738,39 +773,7 @@ impl Component for PlannerComponent {
     }
 
     fn configure(&mut self, _cx: &Context) -> Result<(), ComponentError> {
-        let desc = kiste_scene::CellDescription::load(Path::new(&self.config.cell))
-            .map_err(|e| ComponentError::new(format!("cell: {e}")))?;
-        let tool = self
-            .config
-            .gripper
-            .build("gripper")
-            .map_err(|e| ComponentError::new(e.to_string()))?;
-        let params = self
-            .config
-            .params()
-            .map_err(|e| ComponentError::new(format!("{}: {}", e.field, e.message)))?;
-        let planner = if self.config.robot.is_empty() {
-            PickPlanner::for_cell(&desc, tool, params)
-        } else {
-            let model = kiste_robot_model::RobotModel::load(&self.config.robot)
-                .map_err(|e| ComponentError::new(format!("robot: {e}")))?;
-            PickPlanner::for_cell_with_model(&desc, model, tool, params)
-        }
-        .map_err(|e| ComponentError::new(format!("planner: {e}")))?;
-        if !planner.within_limits(&self.config.scan_pose) {
-            return Err(ComponentError::new(
-                "scan_pose is outside the robot's joint limits",
-            ));
-        }
-        if let Some(view) = &planner.params().sensor_view
-            && planner
-                .robot()
-                .reaches_into(&self.config.scan_pose, view, planner.params().padding)
-        {
-            return Err(ComponentError::new(
-                "scan_pose: the robot reaches into sensor_view there (the scans would see it)",
-            ));
-        }
+        let planner = self.config.planner().map_err(ComponentError::new)?;
         self.handler = Some(RequestHandler::new(
             planner,
             self.config.max_budget_s,

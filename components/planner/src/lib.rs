@@ -49,6 +49,7 @@ pub mod component;
 pub mod execution;
 pub mod path;
 pub mod pick;
+pub mod reach;
 pub mod rrt;
 pub mod space;
 

@@ -13,6 +13,7 @@
 //! `collision.snapshot_wait` for the snapshot of the same cloud before ranking; later it
 //! ranks without the collision filter and says so.
 
+use nalgebra::Isometry3;
 use std::time::Instant;
 
 use kiste_interfaces::picking::{
@@ -82,15 +83,23 @@ pub struct StrategyComponent {
     lists: u64,
 }
 
-/// The container shape of a cell file.
-pub fn container_from_cell(path: &str) -> Result<ContainerShape, String> {
+/// The container shape and the robot's base frame (`robot_base.pose`) of a cell file.
+pub fn container_from_cell(path: &str) -> Result<(ContainerShape, Isometry3<f64>), String> {
     let desc = kiste_scene::CellDescription::load(std::path::Path::new(path))
         .map_err(|e| format!("cell: {e}"))?;
-    Ok(ContainerShape {
-        inner_size: desc.container.inner_size,
-        wall_thickness: desc.container.wall_thickness,
-        open_side: desc.container.open_side,
-    })
+    let base = desc
+        .robot_base
+        .pose
+        .to_isometry("robot_base.pose")
+        .map_err(|e| format!("cell: {e}"))?;
+    Ok((
+        ContainerShape {
+            inner_size: desc.container.inner_size,
+            wall_thickness: desc.container.wall_thickness,
+            open_side: desc.container.open_side,
+        },
+        base,
+    ))
 }
 
 impl StrategyComponent {
@@ -179,7 +188,9 @@ impl Component for StrategyComponent {
         let mut strategy =
             Strategy::new(self.config.clone()).map_err(|e| ComponentError::new(e.to_string()))?;
         if let Some(cell) = &self.config.cell {
-            strategy.set_container(container_from_cell(cell).map_err(ComponentError::new)?);
+            let (container, base) = container_from_cell(cell).map_err(ComponentError::new)?;
+            strategy.set_container(container);
+            strategy.set_base(base);
         }
         self.strategy = Some(strategy);
         self.collision = None;

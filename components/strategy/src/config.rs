@@ -108,7 +108,8 @@ pub fn default_quality() -> Vec<QualityTerm> {
     ]
 }
 
-/// The reachable region, in the world frame (= robot base frame).
+/// The reachable region: horizontal distances from the robot base's vertical axis (where the
+/// cell's `robot_base.pose` puts it), heights in the world frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WorkspaceConfig {

@@ -247,6 +247,9 @@ pub struct Strategy {
     config: StrategyConfig,
     container: ContainerShape,
     approach: Unit<Vector3<f64>>,
+    /// The robot's base frame in the world: grasps arrive in the world frame, the model's
+    /// kinematics are in the base frame.
+    base: Isometry3<f64>,
 }
 
 /// An option for one candidate: the rotated grasp pose and one IK solution.
@@ -285,6 +288,7 @@ impl Strategy {
             model,
             container: config.container,
             approach,
+            base: Isometry3::identity(),
             config,
         })
     }
@@ -294,7 +298,28 @@ impl Strategy {
         self.container = shape;
     }
 
-    /// The robot model with the tool set (fk gives the TCP).
+    /// Places the robot: its base frame in the world (a cell's `robot_base.pose`; identity
+    /// until set). The workspace's reach is measured from the base's vertical axis.
+    ///
+    /// ```
+    /// use kiste_strategy::{Strategy, StrategyConfig};
+    /// use nalgebra::{Isometry3, Vector3};
+    ///
+    /// let mut strategy = Strategy::new(StrategyConfig::default())?;
+    /// strategy.set_base(Isometry3::translation(0.0, 0.0, 0.8));
+    /// assert_eq!(strategy.base().translation.vector, Vector3::new(0.0, 0.0, 0.8));
+    /// # Ok::<(), String>(())
+    /// ```
+    pub fn set_base(&mut self, base: Isometry3<f64>) {
+        self.base = base;
+    }
+
+    /// The robot's base frame in the world.
+    pub fn base(&self) -> &Isometry3<f64> {
+        &self.base
+    }
+
+    /// The robot model with the tool set (fk gives the TCP in the base frame).
     pub fn model(&self) -> &RobotModel {
         &self.model
     }
@@ -348,7 +373,8 @@ impl Strategy {
         let kind = GraspKind::from_u32(c.kind).ok_or(DropReason::UnknownKind)?;
         let p = pose.translation.vector;
         let w = &self.config.workspace;
-        let reach = p.x.hypot(p.y);
+        let axis_at = self.base.translation.vector;
+        let reach = (p.x - axis_at.x).hypot(p.y - axis_at.y);
         if reach < w.min_reach || reach > w.max_reach || p.z < w.min_z || p.z > w.max_z {
             return Err(DropReason::Workspace);
         }
@@ -370,7 +396,7 @@ impl Strategy {
                 let rot =
                     pose.rotation * r * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), *t);
                 let rotated = Isometry3::from_parts(pose.translation, rot);
-                for q in self.model.ik(&rotated).iter() {
+                for q in self.model.ik(&(self.base.inverse() * rotated)).iter() {
                     options.push(GraspOption {
                         pose: rotated,
                         joints: *q,
@@ -398,7 +424,9 @@ impl Strategy {
             per_level[o.level] += 1;
             // The nearest pre-grasp that is reachable without a branch change and free.
             let pre = self.pre_grasp_poses(&o.pose).find_map(|pre_pose| {
-                let pre = self.model.ik_nearest(&pre_pose, &o.joints)?;
+                let pre = self
+                    .model
+                    .ik_nearest(&(self.base.inverse() * pre_pose), &o.joints)?;
                 let step = pre
                     .iter()
                     .zip(&o.joints)

@@ -298,6 +298,44 @@ fn joints_are_the_solution_nearest_the_reference() {
 }
 
 #[test]
+fn a_raised_robot_gets_the_joints_of_the_grasp_raised_with_it() {
+    // On a 0.8 m pedestal the robot reaches a grasp 0.8 m higher with the same joints as
+    // the one on the floor; a grasp the floor robot cannot reach (too far below its base)
+    // becomes reachable, and the reach is measured from the moved base's axis.
+    let floor = strategy(StrategyConfig::default());
+    let mut raised = strategy(StrategyConfig::default());
+    raised.set_base(Isometry3::translation(0.0, 0.0, 0.8));
+    let h = header();
+    let container = isometry_from_pose(&h.container_pose);
+    let low = grasp(1, 1.8, -0.3, 0.6, 0.0);
+    let high = grasp(1, 1.8, -0.3, 1.4, 0.0);
+    let on_floor = floor.evaluate(&low, container.as_ref(), None).unwrap();
+    let on_pedestal = raised.evaluate(&high, container.as_ref(), None).unwrap();
+    for (a, b) in on_floor
+        .candidate
+        .joints
+        .iter()
+        .zip(&on_pedestal.candidate.joints)
+    {
+        assert!((a - b).abs() < 1e-9, "{on_floor:?} vs {on_pedestal:?}");
+    }
+    // Out of the floor robot's reach (no IK solution), not of the raised one's.
+    let mut wide = StrategyConfig::default();
+    wide.workspace.max_z = 5.0;
+    let deep = grasp(2, 2.0, 0.0, 2.8, 0.0);
+    assert_eq!(
+        verdict(&strategy(wide.clone()), &deep),
+        Err(DropReason::NoIk)
+    );
+    let mut raised_wide = strategy(wide);
+    raised_wide.set_base(Isometry3::translation(0.0, 0.0, 0.8));
+    assert_eq!(verdict(&raised_wide, &deep), Ok(()));
+    // The reach is horizontal from the base's axis: moved 2 m away, 1.8 m is 0.2 m.
+    raised.set_base(Isometry3::translation(2.0, -0.3, 0.8));
+    assert_eq!(verdict(&raised, &high), Err(DropReason::Workspace));
+}
+
+#[test]
 fn ranking_order_follows_the_weights() {
     // a: high up but 5 cm from the +y wall; b: low, in the middle; c: middle height, 0.3 m
     // from the walls, bad fit.
