@@ -375,7 +375,16 @@ impl Channel {
     }
 }
 
-fn init_logging(spec: &InstanceSpec) {
+/// Logs `tracing` events to stderr, filtered by `RUST_LOG` (default `info`), as every
+/// component process does; tools that run a component's library in-process (e.g. `kiste
+/// bench reach` with the planner) call it to show the same log lines. A second call is a
+/// no-op.
+///
+/// ```
+/// kiste_realtime::runner::init_stderr_logging();
+/// tracing::info!("to stderr");
+/// ```
+pub fn init_stderr_logging() {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
     let _ = tracing_subscriber::fmt()
@@ -384,6 +393,10 @@ fn init_logging(spec: &InstanceSpec) {
         .with_ansi(false)
         .with_target(false)
         .try_init();
+}
+
+fn init_logging(spec: &InstanceSpec) {
+    init_stderr_logging();
     tracing::debug!(
         instance = %spec.instance,
         incarnation = spec.incarnation,

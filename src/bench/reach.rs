@@ -7,7 +7,8 @@
 //! (each towards the four walls), as an automatic grasp or, with `--operator`, as an
 //! operator's. The parcel's snapshot is built with the hierarchy of the deployment's
 //! `collision-model` component. Prints JSON: picked/total, a character map per layer,
-//! failures by reason.
+//! failures by reason. With `RUST_LOG` set (e.g. `kiste_planner=debug`), the planner's log
+//! lines go to stderr: why each spot failed.
 
 use crate::args::Args;
 use crate::commands::deploy::load;
@@ -88,6 +89,10 @@ pub fn run(args: &[String]) -> i32 {
             return 1;
         }
     };
+    // The planner's own log lines (`RUST_LOG=kiste_planner=debug` says why each spot failed).
+    if std::env::var_os("RUST_LOG").is_some() {
+        kiste_realtime::runner::init_stderr_logging();
+    }
     let report = kiste_planner::reach::reach_map(&mut planner, &start, &options);
     match serde_json::to_string_pretty(&report) {
         Ok(json) => {

@@ -13,7 +13,9 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use kiste_collision_model::{HierarchyParams, build_contents};
+use kiste_interfaces::picking::CollisionBox;
 use kiste_robot_model::Joints;
+use kiste_scene::ContainerGeometry;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
@@ -140,6 +142,52 @@ fn top_of_box(pose: &Isometry3<f64>, half: &Vector3<f64>, x: f64, y: f64) -> Opt
     (lo <= hi).then_some(hi)
 }
 
+/// The snapshot boxes of one parcel alone in `container` (at its pose there), as the
+/// collision model builds them with `hierarchy` from a top-down scan of it on a 1 cm grid:
+/// the parcel of edge lengths `size` at `parcel`, in the container frame. `points` is
+/// scratch space.
+///
+/// ```
+/// use kiste_collision_model::HierarchyParams;
+/// use kiste_planner::reach::scan_lone_parcel;
+/// use nalgebra::{Isometry3, Vector3};
+///
+/// let desc = kiste_scene::CellDescription::load(std::path::Path::new(concat!(
+///     env!("CARGO_MANIFEST_DIR"),
+///     "/../../configs/cells/reference-cell.ron"
+/// )))?;
+/// let container = kiste_scene::ContainerGeometry::from_config(&desc.container)?;
+/// // A 30 x 25 x 20 cm parcel on the container's floor (2 cm thick), in its middle.
+/// let parcel = Isometry3::translation(0.0, 0.0, 0.12);
+/// let size = Vector3::new(0.3, 0.25, 0.2);
+/// let boxes =
+///     scan_lone_parcel(&container, &parcel, &size, &HierarchyParams::default(), &mut Vec::new());
+/// let top = boxes.iter().map(|b| b.max[2]).fold(f64::MIN, f64::max);
+/// assert!((top - 0.22).abs() < 0.02, "{top}");
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn scan_lone_parcel(
+    container: &ContainerGeometry,
+    parcel: &Isometry3<f64>,
+    size: &Vector3<f64>,
+    hierarchy: &HierarchyParams,
+    points: &mut Vec<Point3<f64>>,
+) -> Vec<CollisionBox> {
+    let half = size / 2.0;
+    let (x, y) = (parcel.translation.x, parcel.translation.y);
+    points.clear();
+    let n = (half.norm() / 0.01).ceil() as i32;
+    for i in -n..=n {
+        for j in -n..=n {
+            let (px, py) = (x + i as f64 * 0.01, y + j as f64 * 0.01);
+            if let Some(z) = top_of_box(parcel, &half, px, py) {
+                points.push(container.pose * Point3::new(px, py, z));
+            }
+        }
+    }
+    build_contents(points, container, hierarchy).0
+}
+
 /// Maps where `planner` can pick a lone parcel, from `start` (the scan pose), with the
 /// container at its nominal pose. Each spot's snapshot is built by the collision model
 /// (`options.hierarchy`) from a top-down scan of the parcel on a 1 cm grid; the planner's
@@ -231,19 +279,13 @@ pub fn reach_map(planner: &mut PickPlanner, start: &Joints, options: &ReachOptio
                         Translation3::new(x, y, inner_min.z + drop),
                         rotation,
                     );
-                    // The top-down scan of it, 1 cm apart, in the world.
-                    points.clear();
-                    let reach = half.norm();
-                    let n = (reach / 0.01).ceil() as i32;
-                    for i in -n..=n {
-                        for j in -n..=n {
-                            let (px, py) = (x + i as f64 * 0.01, y + j as f64 * 0.01);
-                            if let Some(z) = top_of_box(&local, &half, px, py) {
-                                points.push(pose * Point3::new(px, py, z));
-                            }
-                        }
-                    }
-                    let (boxes, _) = build_contents(&points, &scanned, &options.hierarchy);
+                    let boxes = scan_lone_parcel(
+                        &scanned,
+                        &local,
+                        &(2.0 * half),
+                        &options.hierarchy,
+                        &mut points,
+                    );
                     planner.set_snapshot_boxes(&boxes);
                     // The grasp at the top face's centre, the cup's x radially out from the
                     // robot's base (how the wrist meets a surface in front of it).

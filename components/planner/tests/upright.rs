@@ -1,0 +1,124 @@
+//! A parcel gripped on a tilted face is turned upright on the way up: at the end of the lift
+//! the lance is vertical and the parcel level, where that is free. Lifted at the face's tilt,
+//! the lance of the parcel cell (1.1 m, on a 0.8 m pedestal) leans over the arm and meets
+//! its forearm, or the lift runs the wrist into its singularity.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use kiste_collision_model::{HierarchyParams, ToolConfig, ToolPart};
+use kiste_interfaces::picking::PickSegment;
+use kiste_planner::bench::grasp_on_face;
+use kiste_planner::reach::scan_lone_parcel;
+use kiste_planner::{PickParams, PickPlanner};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+
+/// The parcel cell's planner (`configs/parcel-cell.ron`): pedestal cell, 1.1 m lance, its
+/// scan pose.
+fn parcel_cell_planner() -> PickPlanner {
+    let cell = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/cells/pedestal-cell.ron"
+    ));
+    let desc = kiste_scene::CellDescription::load(cell).unwrap();
+    let lance = ToolConfig {
+        tcp: kiste_scene::PoseConfig::from_xyz([0.0, 0.0, 1.1]),
+        parts: vec![
+            ToolPart {
+                name: "lance".into(),
+                radius: 0.035,
+                from: 0.0,
+                to: 1.05,
+            },
+            ToolPart {
+                name: "suction cup".into(),
+                radius: 0.03,
+                from: 1.05,
+                to: 1.1,
+            },
+        ],
+    }
+    .build("tool")
+    .unwrap();
+    let params = PickParams {
+        scan_pose: [1.47, -1.5708, 1.5708, 0.0, 1.5708, 0.0],
+        lift_out: 0.0,
+        ..PickParams::default()
+    };
+    PickPlanner::for_cell(&desc, lance, params).unwrap()
+}
+
+#[test]
+fn a_parcel_gripped_on_a_tilted_face_is_lifted_upright() {
+    let mut planner = parcel_cell_planner();
+    let container = *planner.world().cell().container();
+    // 30 x 25 x 50 cm, tilted 0.65 rad (37°) about y, its top rising towards the front
+    // wall, its lowest edge on the floor; near the front wall, by the left one.
+    let size = Vector3::new(0.3, 0.25, 0.5);
+    let tilt = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.65);
+    let r: nalgebra::Rotation3<f64> = tilt.to_rotation_matrix();
+    let drop: f64 = (0..3).map(|i| r[(2, i)].abs() * size[i] / 2.0).sum::<f64>();
+    let floor = container.inner_min().z;
+    let parcel = Isometry3::from_parts(Translation3::new(-0.43, 0.605, floor + drop), tilt);
+    let boxes = scan_lone_parcel(
+        &container,
+        &parcel,
+        &size,
+        &HierarchyParams {
+            max_depth: 6,
+            max_boxes: 4096,
+            wall_clearance: 0.025,
+            ..HierarchyParams::default()
+        },
+        &mut Vec::new(),
+    );
+    planner.set_snapshot_boxes(&boxes);
+    let face = container.pose * parcel * Translation3::new(0.0, 0.0, size.z / 2.0);
+    // The cup's x radially out from the robot's base, as `kiste bench reach` grips.
+    let c = face.translation.vector;
+    let radial = Vector3::new(c.x, c.y, 0.0);
+    let (gx, gy) = (
+        face.rotation * Vector3::x(),
+        -(face.rotation * Vector3::y()),
+    );
+    let grasp = grasp_on_face(&face, 0.0, 0.0, radial.dot(&gy).atan2(radial.dot(&gx)), 1);
+    let start = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let plan = planner
+        .plan_given(&start, &grasp, deadline, &mut rng)
+        .expect("a plan for the tilted parcel");
+
+    // The lift goes straight up from the grasp (moved off the wall by centimetres): its
+    // top is the transfer's last waypoint still above the grasp.
+    let wps = &plan.waypoints;
+    let grasped = wps
+        .iter()
+        .rposition(|w| w.segment == PickSegment::Approach as u32)
+        .unwrap();
+    let at = planner
+        .robot()
+        .tcp(&wps[grasped].position)
+        .translation
+        .vector;
+    let lifted = wps[grasped + 1..]
+        .iter()
+        .take_while(|w| {
+            let t = planner.robot().tcp(&w.position).translation.vector;
+            w.segment == PickSegment::Transfer as u32 && (t - at).xy().norm() < 0.1
+        })
+        .last()
+        .expect("a lift");
+    let rise = planner.robot().tcp(&lifted.position).translation.z - at.z;
+    assert!(rise > 0.4, "lifted {rise} m");
+    let cup_axis = |q| planner.robot().tcp(q).rotation * Vector3::z();
+    let at_grasp = cup_axis(&wps[grasped].position).angle(&-Vector3::z());
+    assert!((at_grasp - 0.65).abs() < 0.2, "gripped at {at_grasp} rad");
+    let at_top = cup_axis(&lifted.position).angle(&-Vector3::z());
+    assert!(
+        at_top < 0.01,
+        "the lance is {at_top} rad off vertical at the top"
+    );
+}
