@@ -1708,10 +1708,23 @@ impl PickPlanner {
         let mut approach = None;
         let debug = tracing::enabled!(tracing::Level::DEBUG);
         let mut why: Vec<String> = Vec::new();
+        // Tilted, the cup is first tried tilted towards the vertical (the lance steeper: it
+        // leans less towards the wall a steep face's normal leans to), then towards each
+        // turn's x axis.
+        let down = grasp.rotation.inverse() * -Vector3::z();
+        let towards_vertical = (down.xy().norm() > 1e-6).then(|| down.y.atan2(down.x));
         // Shortest pre-grasp first; a longer one lies above a pit's taller neighbours.
         'tilts: for &tilt in tilts {
+            let tilt_turns: Vec<f64> = if tilt > 0.0 {
+                towards_vertical
+                    .into_iter()
+                    .chain(turns.iter().copied())
+                    .collect()
+            } else {
+                turns.to_vec()
+            };
             for d in approach_distances(p.approach_distance, p.max_approach_distance) {
-                for &turn in turns {
+                for &turn in &tilt_turns {
                     let g = grasp
                         * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn)
                         * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), tilt);

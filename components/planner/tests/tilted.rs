@@ -1,7 +1,9 @@
-//! A parcel gripped on a tilted face is turned upright on the way up: at the end of the lift
-//! the lance is vertical and the parcel level, where that is free. Lifted at the face's tilt,
-//! the lance of the parcel cell (1.1 m, on a 0.8 m pedestal) leans over the arm and meets
-//! its forearm, or the lift runs the wrist into its singularity.
+//! Parcels gripped on tilted faces in the parcel cell (the 1.1 m lance, the KR 150 on a
+//! 0.8 m pedestal). The lift turns the cup upright on the way up: at its end the lance is
+//! vertical and the parcel level, where that is free (lifted at the face's tilt, the lance
+//! leans over the arm and meets its forearm, or the lift runs the wrist into its
+//! singularity). An operator's grasp whose approach along the normal is blocked is tilted
+//! towards the vertical first (the lance leans less towards the wall the normal leans to).
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -45,23 +47,29 @@ fn parcel_cell_planner() -> PickPlanner {
     let params = PickParams {
         scan_pose: [1.47, -1.5708, 1.5708, 0.0, 1.5708, 0.0],
         lift_out: 0.0,
+        operator_tilt: 0.15,
         ..PickParams::default()
     };
     PickPlanner::for_cell(&desc, lance, params).unwrap()
 }
 
-#[test]
-fn a_parcel_gripped_on_a_tilted_face_is_lifted_upright() {
-    let mut planner = parcel_cell_planner();
+/// A lone parcel of `size` in the container frame at (`x`, `y`), tilted by `tilt` about the
+/// container's y axis (its lowest edge on the floor), scanned into `planner`'s snapshot; the
+/// operator's grasp on its top face's centre, the cup's x radially out from the robot's base
+/// (as `kiste bench reach` grips).
+fn lone_tilted_parcel(
+    planner: &mut PickPlanner,
+    size: Vector3<f64>,
+    x: f64,
+    y: f64,
+    tilt: f64,
+) -> kiste_interfaces::picking::GraspCandidate {
     let container = *planner.world().cell().container();
-    // 30 x 25 x 50 cm, tilted 0.65 rad (37°) about y, its top rising towards the front
-    // wall, its lowest edge on the floor; near the front wall, by the left one.
-    let size = Vector3::new(0.3, 0.25, 0.5);
-    let tilt = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.65);
-    let r: nalgebra::Rotation3<f64> = tilt.to_rotation_matrix();
+    let rotation = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), tilt);
+    let r: nalgebra::Rotation3<f64> = rotation.to_rotation_matrix();
     let drop: f64 = (0..3).map(|i| r[(2, i)].abs() * size[i] / 2.0).sum::<f64>();
     let floor = container.inner_min().z;
-    let parcel = Isometry3::from_parts(Translation3::new(-0.43, 0.605, floor + drop), tilt);
+    let parcel = Isometry3::from_parts(Translation3::new(x, y, floor + drop), rotation);
     let boxes = scan_lone_parcel(
         &container,
         &parcel,
@@ -76,14 +84,27 @@ fn a_parcel_gripped_on_a_tilted_face_is_lifted_upright() {
     );
     planner.set_snapshot_boxes(&boxes);
     let face = container.pose * parcel * Translation3::new(0.0, 0.0, size.z / 2.0);
-    // The cup's x radially out from the robot's base, as `kiste bench reach` grips.
     let c = face.translation.vector;
     let radial = Vector3::new(c.x, c.y, 0.0);
     let (gx, gy) = (
         face.rotation * Vector3::x(),
         -(face.rotation * Vector3::y()),
     );
-    let grasp = grasp_on_face(&face, 0.0, 0.0, radial.dot(&gy).atan2(radial.dot(&gx)), 1);
+    grasp_on_face(&face, 0.0, 0.0, radial.dot(&gy).atan2(radial.dot(&gx)), 1)
+}
+
+#[test]
+fn a_parcel_gripped_on_a_tilted_face_is_lifted_upright() {
+    let mut planner = parcel_cell_planner();
+    // 30 x 25 x 50 cm, tilted 0.65 rad (37°) about y, its top rising towards the front
+    // wall; near the front wall, by the left one.
+    let grasp = lone_tilted_parcel(
+        &mut planner,
+        Vector3::new(0.3, 0.25, 0.5),
+        -0.43,
+        0.605,
+        0.65,
+    );
     let start = planner.params().scan_pose;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let deadline = Instant::now() + Duration::from_secs(10);
@@ -120,5 +141,32 @@ fn a_parcel_gripped_on_a_tilted_face_is_lifted_upright() {
     assert!(
         at_top < 0.01,
         "the lance is {at_top} rad off vertical at the top"
+    );
+}
+
+#[test]
+fn an_operators_grasp_is_tilted_towards_the_vertical_where_its_normal_is_blocked() {
+    let mut planner = parcel_cell_planner();
+    // 30 x 25 x 20 cm, tilted 0.65 rad (37°), its top rising towards the back wall (its
+    // normal leaning to the front, over the robot), by the left wall: along the normal, or
+    // tilted by `operator_tilt` towards any of the four turns, the lance meets the wall.
+    let grasp = lone_tilted_parcel(
+        &mut planner,
+        Vector3::new(0.3, 0.25, 0.2),
+        0.258,
+        0.605,
+        -0.65,
+    );
+    let start = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let plan = planner
+        .plan_given(&start, &grasp, deadline, &mut rng)
+        .expect("a plan for the tilted parcel");
+    let pose = kiste_scene::component::pose_from_msg(&plan.grasp.pose).unwrap();
+    let off_vertical = (pose.rotation * Vector3::z()).angle(&-Vector3::z());
+    assert!(
+        (off_vertical - (0.65 - 0.15)).abs() < 0.01,
+        "the cup goes in {off_vertical} rad off the vertical"
     );
 }
