@@ -93,6 +93,19 @@ fn lone_tilted_parcel(
     grasp_on_face(&face, 0.0, 0.0, radial.dot(&gy).atan2(radial.dot(&gx)), 1)
 }
 
+/// The operator's pick of `grasp` from the scan pose.
+fn plan_operator(
+    planner: &PickPlanner,
+    grasp: &kiste_interfaces::picking::GraspCandidate,
+) -> kiste_planner::PickPlan {
+    let start = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    planner
+        .plan_given(&start, grasp, deadline, &mut rng)
+        .expect("a plan for the tilted parcel")
+}
+
 #[test]
 fn a_parcel_gripped_on_a_tilted_face_is_lifted_upright() {
     let mut planner = parcel_cell_planner();
@@ -105,12 +118,7 @@ fn a_parcel_gripped_on_a_tilted_face_is_lifted_upright() {
         0.605,
         0.65,
     );
-    let start = planner.params().scan_pose;
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let plan = planner
-        .plan_given(&start, &grasp, deadline, &mut rng)
-        .expect("a plan for the tilted parcel");
+    let plan = plan_operator(&planner, &grasp);
 
     // The lift goes straight up from the grasp (moved off the wall by centimetres): its
     // top is the transfer's last waypoint still above the grasp.
@@ -157,12 +165,7 @@ fn an_operators_grasp_is_tilted_towards_the_vertical_where_its_normal_is_blocked
         0.605,
         -0.65,
     );
-    let start = planner.params().scan_pose;
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let plan = planner
-        .plan_given(&start, &grasp, deadline, &mut rng)
-        .expect("a plan for the tilted parcel");
+    let plan = plan_operator(&planner, &grasp);
     let pose = kiste_scene::component::pose_from_msg(&plan.grasp.pose).unwrap();
     let off_vertical = (pose.rotation * Vector3::z()).angle(&-Vector3::z());
     assert!(
