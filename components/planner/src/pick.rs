@@ -317,10 +317,6 @@ pub struct PickFailure {
     pub planning_s: f64,
 }
 
-/// A lift whose cup is tilted by more than this from straight down turns it upright on the
-/// way where that is free (the lance vertical), rad.
-const UPRIGHT_MIN_TILT: f64 = 0.02;
-
 /// The grasped parcel as the planner assumes it, from the snapshot boxes under the cup.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeldEstimate {
@@ -554,9 +550,9 @@ impl StateValidity for AllOf<'_> {
 
 /// A check with `held` at the cup in `world`, primitives grown by `padding`.
 /// Free only where both are.
-struct Both<'a, A: StateValidity + ?Sized, B: StateValidity + ?Sized>(&'a A, &'a B);
+struct Both<'a, A: StateValidity, B: StateValidity>(&'a A, &'a B);
 
-impl<A: StateValidity + ?Sized, B: StateValidity + ?Sized> StateValidity for Both<'_, A, B> {
+impl<A: StateValidity, B: StateValidity> StateValidity for Both<'_, A, B> {
     fn is_free(&self, q: &Joints) -> bool {
         self.0.is_free(q) && self.1.is_free(q)
     }
@@ -1930,67 +1926,21 @@ impl PickPlanner {
             .iter()
             .flat_map(|&d| heights.iter().map(move |&h| (d, h)))
             .collect();
-        // A lift from a tilted face turns the cup upright on the way up (the lance vertical,
-        // the parcel level) where that is free, else it keeps the tilt it gripped at: lifted
-        // at a steep face's tilt, the 1.1 m lance leans over the arm and meets its forearm,
-        // or the lift runs the wrist into its singularity. Turning, the parcel's hidden body
-        // swings out of its column, beyond what the lift's estimate of it knows (measured: a
-        // parcel turned on the way up met the container's front wall 0.6 m up), so the
-        // turning lift is also checked with the parcel at its carried size (as the transfer
-        // carries it) against the static cell, and its top as step 3 checks it. The parcel is
-        // put down level anyway (step 4).
-        let turning_walls = carrying_checker(&self.robot, &static_world, est.carry, p.padding);
-        let carried_from = |q: &Joints| {
-            [
-                (est.carry, &self.world),
-                (est.lift_static, &self.world),
-                (est.lift_static, &cleared),
-            ]
-            .into_iter()
-            .any(|(h, w)| carrying_checker(&self.robot, w, h, p.padding).is_free(q))
-        };
-        // The lift's top turned upright, if the cup is tilted there.
-        let upright = |top: &Isometry3<f64>| -> Option<Isometry3<f64>> {
-            let axis = top.rotation * Vector3::z();
-            if axis.angle(&-Vector3::z()) <= UPRIGHT_MIN_TILT {
-                return None;
-            }
-            let turn = UnitQuaternion::rotation_between(&axis, &-Vector3::z())?;
-            Some(Isometry3::from_parts(top.translation, turn * top.rotation))
-        };
-        // The rise from `from` (at `q_from`) to `top`: turned upright where that is free,
-        // else at the grip's tilt, each checked with `validity`; and whether it turned.
-        let rise_to = |q_from: &Joints,
-                       from: &Isometry3<f64>,
-                       top: &Isometry3<f64>,
-                       validity: &dyn StateValidity|
-         -> Option<(Vec<Joints>, bool)> {
-            upright(top)
-                .and_then(|end| {
-                    let line =
-                        self.straight(q_from, from, &end, &Both(validity, &turning_walls))?;
-                    line.last()
-                        .is_some_and(&carried_from)
-                        .then_some((line, true))
-                })
-                .or_else(|| Some((self.straight(q_from, from, top, validity)?, false)))
-        };
         let lift_away = lifting_away_checks.as_ref().and_then(|(offset, validity)| {
             let out = Translation3::from(*offset) * grasp;
             let line = self.straight(&q_grasp, &grasp, &out, validity)?;
             let q_out = *line.last()?;
             heights.iter().find_map(|&height| {
                 let lifted = Translation3::new(0.0, 0.0, height - offset.z) * out;
-                let (rise, turned) = rise_to(&q_out, &out, &lifted, validity)?;
                 let mut line = line.clone();
-                line.extend(rise);
-                Some((line, turned))
+                line.extend(self.straight(&q_out, &out, &lifted, validity)?);
+                Some(line)
             })
         });
         // Beside a wall only the way away from it: straight up, the parcel as reaching the
         // wall starts in it.
         let lift_line = if lifting_away_checks.is_some() {
-            lift_away.map(|(line, turned)| (line, false, turned))
+            lift_away.map(|line| (line, false))
         } else {
             tries.into_iter().find_map(|(d, height)| {
                 let out = grasp * Translation3::new(0.0, 0.0, -d);
@@ -2003,12 +1953,11 @@ impl PickPlanner {
                     Vec::new()
                 };
                 let q_out = line.last().copied().unwrap_or(q_grasp);
-                let (rise, turned) = rise_to(&q_out, &out, &lifted, &lifting)?;
-                line.extend(rise);
-                Some((line, d > 0.0, turned))
+                line.extend(self.straight(&q_out, &out, &lifted, &lifting)?);
+                Some((line, d > 0.0))
             })
         };
-        let Some((lift_line, lifted_out, lift_turned)) = lift_line else {
+        let Some((lift_line, lifted_out)) = lift_line else {
             if debug {
                 tracing::debug!(
                     candidate = c.id,
@@ -2203,19 +2152,12 @@ impl PickPlanner {
         // Blended, the lift is checked as it was planned: moved out along the cup's axis also
         // as the largest parcel against the walls, straight up at its estimated sizes.
         let lift_out_validity = Both(&lifting, &holding_static);
-        let lift_base: &dyn StateValidity = if let Some((_, away)) = &lifting_away_checks {
+        let lift_validity: &dyn StateValidity = if let Some((_, away)) = &lifting_away_checks {
             away
         } else if lifted_out {
             &lift_out_validity
         } else {
             &lifting
-        };
-        // A lift that turns upright is checked with the carried size against the walls too.
-        let lift_turning = Both(lift_base, &turning_walls);
-        let lift_validity: &dyn StateValidity = if lift_turned {
-            &lift_turning
-        } else {
-            lift_base
         };
         // The same checks as data, for a way back onto a part later.
         let transfer_world = if transfer_cleared {
@@ -2229,9 +2171,6 @@ impl PickPlanner {
         ];
         if lifted_out {
             lift_checks.push((CheckWorld::Static, holding_static.query));
-        }
-        if lift_turned {
-            lift_checks.push((CheckWorld::Static, turning_walls.query));
         }
         let part_checks = vec![
             PartCheck(vec![(CheckWorld::Snapshot, approach_checker.query)]),

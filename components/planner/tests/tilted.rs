@@ -1,8 +1,5 @@
 //! Parcels gripped on tilted faces in the parcel cell (the 1.1 m lance, the KR 150 on a
-//! 0.8 m pedestal). The lift turns the cup upright on the way up: at its end the lance is
-//! vertical and the parcel level, where that is free (lifted at the face's tilt, the lance
-//! leans over the arm and meets its forearm, or the lift runs the wrist into its
-//! singularity). An operator's grasp whose approach along the normal is blocked is tilted
+//! 0.8 m pedestal): an operator's grasp whose approach along the normal is blocked is tilted
 //! towards the vertical first (the lance leans less towards the wall the normal leans to).
 
 use std::path::Path;
@@ -104,52 +101,6 @@ fn plan_operator(
     planner
         .plan_given(&start, grasp, deadline, &mut rng)
         .expect("a plan for the tilted parcel")
-}
-
-#[test]
-fn a_parcel_gripped_on_a_tilted_face_is_lifted_upright() {
-    let mut planner = parcel_cell_planner();
-    // 30 x 25 x 50 cm, tilted 0.65 rad (37°) about y, its top rising towards the front
-    // wall; near the front wall, by the left one.
-    let grasp = lone_tilted_parcel(
-        &mut planner,
-        Vector3::new(0.3, 0.25, 0.5),
-        -0.43,
-        0.605,
-        0.65,
-    );
-    let plan = plan_operator(&planner, &grasp);
-
-    // The lift goes straight up from the grasp (moved off the wall by centimetres): its
-    // top is the transfer's last waypoint still above the grasp.
-    let wps = &plan.waypoints;
-    let grasped = wps
-        .iter()
-        .rposition(|w| w.segment == PickSegment::Approach as u32)
-        .unwrap();
-    let at = planner
-        .robot()
-        .tcp(&wps[grasped].position)
-        .translation
-        .vector;
-    let lifted = wps[grasped + 1..]
-        .iter()
-        .take_while(|w| {
-            let t = planner.robot().tcp(&w.position).translation.vector;
-            w.segment == PickSegment::Transfer as u32 && (t - at).xy().norm() < 0.1
-        })
-        .last()
-        .expect("a lift");
-    let rise = planner.robot().tcp(&lifted.position).translation.z - at.z;
-    assert!(rise > 0.4, "lifted {rise} m");
-    let cup_axis = |q| planner.robot().tcp(q).rotation * Vector3::z();
-    let at_grasp = cup_axis(&wps[grasped].position).angle(&-Vector3::z());
-    assert!((at_grasp - 0.65).abs() < 0.2, "gripped at {at_grasp} rad");
-    let at_top = cup_axis(&lifted.position).angle(&-Vector3::z());
-    assert!(
-        at_top < 0.01,
-        "the lance is {at_top} rad off vertical at the top"
-    );
 }
 
 #[test]
