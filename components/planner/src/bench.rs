@@ -255,6 +255,28 @@ pub fn grasp_on_face(face: &Isometry3<f64>, du: f64, dv: f64, yaw: f64, id: u32)
     }
 }
 
+/// The yaw about `face`'s normal (as [`grasp_on_face`] takes it) that turns a grasp at
+/// `point` with its x radially away from the vertical axis through `axis` (the robot's base):
+/// how the wrist naturally meets a surface in front of it.
+///
+/// ```
+/// use kiste_planner::bench::radial_yaw;
+/// use nalgebra::{Isometry3, Point3, Vector3};
+///
+/// // A level face straight ahead of the base (+x): the grasp's x (the face's x turned by the
+/// // flip onto the surface) already points away from it.
+/// let face = Isometry3::translation(2.0, 0.0, 0.5);
+/// let yaw = radial_yaw(&face, &Point3::new(2.0, 0.0, 0.5), &Vector3::zeros());
+/// assert!(yaw.abs() < 1e-12);
+/// ```
+pub fn radial_yaw(face: &Isometry3<f64>, point: &Point3<f64>, axis: &Vector3<f64>) -> f64 {
+    let radial = Vector3::new(point.x - axis.x, point.y - axis.y, 0.0);
+    // The grasp frame before the yaw: the face's, flipped about x onto the surface.
+    let gx = face.rotation * Vector3::x();
+    let gy = -(face.rotation * Vector3::y());
+    radial.dot(&gy).atan2(radial.dot(&gx))
+}
+
 /// Visible-face grasps: `n` candidates on one face, the first at its centre, the others at
 /// random offsets keeping the 60 mm cup 15 mm inside the face's edges, yaw about the normal turned towards the robot's wrist
 /// (the cup is round, so the yaw is free: the one with the smallest wrist rotation is kept
@@ -289,14 +311,8 @@ pub fn random_candidates(
             };
             // Align the grasp's x with the world's radial direction from the robot (how the
             // wrist naturally meets a surface in front of it), then vary.
-            let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-            let r0 = face.rotation * flip;
             let point = face * Point3::new(du, dv, 0.0);
-            let radial = Vector3::new(point.x, point.y, 0.0).normalize();
-            let gx = r0 * Vector3::x();
-            let gy = r0 * Vector3::y();
-            let yaw0 = radial.dot(&gy).atan2(radial.dot(&gx));
-            let yaw = yaw0 + rng.random_range(-0.5..=0.5);
+            let yaw = radial_yaw(face, &point, &Vector3::zeros()) + rng.random_range(-0.5..=0.5);
             grasp_on_face(face, du, dv, yaw, i as u32)
         })
         .collect()

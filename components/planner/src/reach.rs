@@ -21,7 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use serde::Serialize;
 
-use crate::bench::{Stats, grasp_on_face, robot_time};
+use crate::bench::{Stats, grasp_on_face, radial_yaw, robot_time};
 use crate::pick::{CandidateFailure, PickPlanner};
 
 /// What the map covers.
@@ -140,6 +140,39 @@ fn top_of_box(pose: &Isometry3<f64>, half: &Vector3<f64>, x: f64, y: f64) -> Opt
         hi = hi.min(t0.max(t1));
     }
     (lo <= hi).then_some(hi)
+}
+
+/// A parcel of edge lengths `size` turned by `rotation`, standing at (`x`, `y`) of
+/// `container`'s frame with its lowest corner on the container's floor: its pose in the
+/// container frame.
+///
+/// ```
+/// use kiste_planner::reach::on_the_floor;
+/// use nalgebra::{UnitQuaternion, Vector3};
+///
+/// let desc = kiste_scene::CellDescription::load(std::path::Path::new(concat!(
+///     env!("CARGO_MANIFEST_DIR"),
+///     "/../../configs/cells/reference-cell.ron"
+/// )))?;
+/// let container = kiste_scene::ContainerGeometry::from_config(&desc.container)?;
+/// let flat = on_the_floor(&container, 0.1, 0.2, &Vector3::new(0.3, 0.25, 0.2), UnitQuaternion::identity());
+/// // The floor is the 2 cm thick bottom: the centre 10 cm above it.
+/// assert!((flat.translation.vector - Vector3::new(0.1, 0.2, 0.12)).norm() < 1e-12);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn on_the_floor(
+    container: &ContainerGeometry,
+    x: f64,
+    y: f64,
+    size: &Vector3<f64>,
+    rotation: UnitQuaternion<f64>,
+) -> Isometry3<f64> {
+    let r = rotation.to_rotation_matrix();
+    let drop = (0..3).map(|i| r[(2, i)].abs() * size[i] / 2.0).sum::<f64>();
+    Isometry3::from_parts(
+        Translation3::new(x, y, container.inner_min().z + drop),
+        rotation,
+    )
 }
 
 /// The snapshot boxes of one parcel alone in `container` (at its pose there), as the
@@ -272,13 +305,7 @@ pub fn reach_map(planner: &mut PickPlanner, start: &Joints, options: &ReachOptio
             for &x in &xs {
                 let mut row = String::new();
                 for &y in &ys {
-                    // The parcel in the container frame, its lowest corner on the floor.
-                    let r = rotation.to_rotation_matrix();
-                    let drop = (0..3).map(|i| r[(2, i)].abs() * half[i]).sum::<f64>();
-                    let local = Isometry3::from_parts(
-                        Translation3::new(x, y, inner_min.z + drop),
-                        rotation,
-                    );
+                    let local = on_the_floor(&container, x, y, &(2.0 * half), rotation);
                     let boxes = scan_lone_parcel(
                         &scanned,
                         &local,
@@ -290,12 +317,9 @@ pub fn reach_map(planner: &mut PickPlanner, start: &Joints, options: &ReachOptio
                     // The grasp at the top face's centre, the cup's x radially out from the
                     // robot's base (how the wrist meets a surface in front of it).
                     let face = pose * local * Translation3::new(0.0, 0.0, half.z);
-                    let centre = face.translation.vector;
-                    let radial = Vector3::new(centre.x - base.x, centre.y - base.y, 0.0);
-                    let gx = face.rotation * Vector3::x();
-                    let gy = -(face.rotation * Vector3::y());
-                    let yaw = radial.dot(&gy).atan2(radial.dot(&gx));
-                    let candidate = grasp_on_face(&face, 0.0, 0.0, yaw, 0);
+                    let centre = Point3::from(face.translation.vector);
+                    let candidate =
+                        grasp_on_face(&face, 0.0, 0.0, radial_yaw(&face, &centre, &base), 0);
                     let deadline = Instant::now() + Duration::from_secs_f64(options.budget_s);
                     layer.total += 1;
                     let planned = if options.operator {

@@ -2,15 +2,15 @@
 //! 0.8 m pedestal): an operator's grasp whose approach along the normal is blocked is tilted
 //! towards the vertical first (the lance leans less towards the wall the normal leans to).
 
+use std::f64::consts::FRAC_PI_2;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use kiste_collision_model::{HierarchyParams, ToolConfig, ToolPart};
-use kiste_interfaces::picking::PickSegment;
-use kiste_planner::bench::grasp_on_face;
-use kiste_planner::reach::scan_lone_parcel;
+use kiste_planner::bench::{grasp_on_face, radial_yaw};
+use kiste_planner::reach::{on_the_floor, scan_lone_parcel};
 use kiste_planner::{PickParams, PickPlanner};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
@@ -42,7 +42,7 @@ fn parcel_cell_planner() -> PickPlanner {
     .build("tool")
     .unwrap();
     let params = PickParams {
-        scan_pose: [1.47, -1.5708, 1.5708, 0.0, 1.5708, 0.0],
+        scan_pose: [1.47, -FRAC_PI_2, FRAC_PI_2, 0.0, FRAC_PI_2, 0.0],
         lift_out: 0.0,
         operator_tilt: 0.15,
         ..PickParams::default()
@@ -63,10 +63,7 @@ fn lone_tilted_parcel(
 ) -> kiste_interfaces::picking::GraspCandidate {
     let container = *planner.world().cell().container();
     let rotation = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), tilt);
-    let r: nalgebra::Rotation3<f64> = rotation.to_rotation_matrix();
-    let drop: f64 = (0..3).map(|i| r[(2, i)].abs() * size[i] / 2.0).sum::<f64>();
-    let floor = container.inner_min().z;
-    let parcel = Isometry3::from_parts(Translation3::new(x, y, floor + drop), rotation);
+    let parcel = on_the_floor(&container, x, y, &size, rotation);
     let boxes = scan_lone_parcel(
         &container,
         &parcel,
@@ -81,13 +78,9 @@ fn lone_tilted_parcel(
     );
     planner.set_snapshot_boxes(&boxes);
     let face = container.pose * parcel * Translation3::new(0.0, 0.0, size.z / 2.0);
-    let c = face.translation.vector;
-    let radial = Vector3::new(c.x, c.y, 0.0);
-    let (gx, gy) = (
-        face.rotation * Vector3::x(),
-        -(face.rotation * Vector3::y()),
-    );
-    grasp_on_face(&face, 0.0, 0.0, radial.dot(&gy).atan2(radial.dot(&gx)), 1)
+    let centre = Point3::from(face.translation.vector);
+    let base = planner.robot().base().translation.vector;
+    grasp_on_face(&face, 0.0, 0.0, radial_yaw(&face, &centre, &base), 1)
 }
 
 /// The operator's pick of `grasp` from the scan pose.

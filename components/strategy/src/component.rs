@@ -13,7 +13,6 @@
 //! `collision.snapshot_wait` for the snapshot of the same cloud before ranking; later it
 //! ranks without the collision filter and says so.
 
-use nalgebra::Isometry3;
 use std::time::Instant;
 
 use kiste_interfaces::picking::{
@@ -22,6 +21,7 @@ use kiste_interfaces::picking::{
 use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Ports, Read, SliceInput, SliceOutput,
 };
+use nalgebra::Isometry3;
 
 use crate::collision::{SnapshotCollision, SnapshotOf};
 use crate::config::{ContainerShape, StrategyConfig};
