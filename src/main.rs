@@ -44,6 +44,8 @@ usage:
                                             trajectory calculation times and durations
   kiste scene generate CELL.ron -o SCENE.ron
                                             fill the container with physics, write the settled scene
+  kiste scene capture DEPLOYMENT -o SCENE.ron [--component NAME] [--timeout D]
+                                            a running cell's parcels where they are now, as a scene
   kiste scan --scene SCENE --sensor CONFIG -o OUT.ply [--truth TRUTH.ron]
              [--flange x,y,z,roll,pitch,yaw | --joints a1,...,a6]
                                             one simulated scan to PLY/PCD (and its ground truth)

@@ -210,3 +210,80 @@ fn bad_inputs_fail_naming_the_file() {
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out).contains("expected 6"), "{}", text(&out));
 }
+
+/// `kiste scene capture` writes a running cell's parcels as a scene that loads again with the
+/// same parcels where the world has them; a deployment that does not run is named.
+#[test]
+fn scene_capture_writes_the_running_world_as_a_scene() {
+    let mut sb = Sandbox::new("scene-capture");
+    let file = sb.file(
+        "capture.ron",
+        r#"(
+    name: "capture",
+    components: {
+        "scene": (type: "scene", config: (scene: "configs/cells/reference-scene.ron")),
+    },
+)"#,
+    );
+    let i = sb.deploy_bg(&file, &["--duration", "60s", "--quiet"]);
+    sb.wait_status(
+        "capture",
+        std::time::Duration::from_secs(30),
+        "scene running",
+        |s| s["components"]["scene"]["state"] == "running",
+    );
+    let out_file = sb.dir.join("captured.ron");
+    let out = sb.run(&[
+        "scene",
+        "capture",
+        "capture",
+        "-o",
+        out_file.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stop = sb.run(&["stop", "capture"]);
+    assert!(
+        stop.status.success(),
+        "{}",
+        String::from_utf8_lossy(&stop.stderr)
+    );
+    let done = sb.wait(i, std::time::Duration::from_secs(30));
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+
+    let original = Scene::load_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/cells/reference-scene.ron"),
+    )
+    .unwrap();
+    let captured = Scene::load_file(&out_file).unwrap();
+    assert_eq!(captured.parcels().len(), original.parcels().len());
+    assert!(!original.parcels().is_empty());
+    for (a, b) in original.parcels().iter().zip(captured.parcels()) {
+        assert_eq!(a.size, b.size);
+        // As loaded (the physics runs in f32).
+        let moved = (a.pose.translation.vector - b.pose.translation.vector).norm();
+        assert!(moved < 1e-3, "{} moved {moved} m", a.id);
+    }
+    assert_eq!(captured.container().pose, original.container().pose);
+
+    let gone = sb.run(&[
+        "scene",
+        "capture",
+        "capture",
+        "-o",
+        out_file.to_str().unwrap(),
+    ]);
+    assert_eq!(gone.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&gone.stderr).contains("no deployment 'capture' is running"),
+        "{}",
+        String::from_utf8_lossy(&gone.stderr)
+    );
+}

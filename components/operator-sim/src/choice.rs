@@ -1,11 +1,19 @@
 //! Which parcel the simulated operator points at, from the scene's ground truth.
 //!
-//! A parcel is offered if its most upward face is tilted at most `max_face_tilt`, holds the
-//! cup with `edge_margin` to spare on every side, and no other parcel reaches into the space
-//! the parcel sweeps when lifted straight up (its box shrunk by the margin, raised): a parcel
-//! lying on it or leaning on an upward-facing side would be lifted with it. Offers are
-//! ordered by the height of the face's centre, highest first, as a person takes the top of
-//! the pile first.
+//! A parcel is offered if its most upward face is tilted at most `max_face_tilt` and holds the
+//! cup with `edge_margin` to spare on every side. An offer is *covered* when another parcel
+//! reaches into the space the parcel sweeps when lifted straight up (its box shrunk by the
+//! margin, raised): a parcel lying on it or leaning on an upward-facing side would be lifted
+//! with it. Uncovered offers come first, ordered by the height of the face's centre, highest
+//! first, as a person takes the top of the pile first; covered ones follow, and
+//! [`choose`] takes one only where the caller's judgement says the parcel on it gives way
+//! (the component rehearses the lift with the scene's physics: a parcel leaning on another's
+//! edge slides off, one lying on it does not).
+//!
+//! The grasp point is the face's centre, or, where another parcel reaches over it (within
+//! `clearance` of the cup's axis, anywhere above the face), the point of the face nearest
+//! the centre with nothing over it: a person points at the part of a face they can see from
+//! above, not under the parcel leaning over it.
 
 use kiste_interfaces::{ParcelPose, parcel_flags};
 use kiste_scene::component::pose_from_msg;
@@ -25,6 +33,9 @@ pub struct Criteria {
     /// Room the cup's disc must leave to every edge of the face, m; also how far inside the
     /// face's edges another parcel may reach above it before it counts as lying on it.
     pub edge_margin: f64,
+    /// Radius around the cup's axis, above the grasp point, that must be free of other
+    /// parcels, m: the gripper comes down along that axis.
+    pub clearance: f64,
 }
 
 /// A parcel the operator could point at.
@@ -37,6 +48,8 @@ pub struct Offer {
     pub grasp: Isometry3<f64>,
     /// The face's tilt from horizontal, radians.
     pub tilt: f64,
+    /// Whether another parcel reaches into the space it sweeps when lifted straight up.
+    pub covered: bool,
 }
 
 /// One parcel as a box.
@@ -144,38 +157,106 @@ fn lies_above(s: &Solid, margin: f64, other: &Solid) -> bool {
     true
 }
 
-/// The cup's pose at contact on `face`: at its centre, z into it.
-fn grasp_on(face: &Face) -> Isometry3<f64> {
+/// The cup's pose at contact on `face` at `point`: z into the face.
+fn grasp_at(face: &Face, point: &Point3<f64>) -> Isometry3<f64> {
     let z = -face.normal;
     let x = face.u;
     let y = z.cross(&x);
     let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
     Isometry3::from_parts(
-        face.centre.coords.into(),
+        point.coords.into(),
         UnitQuaternion::from_rotation_matrix(&r),
     )
 }
 
-/// Every parcel the operator could point at, highest face first. Parcels held by the
-/// gripper and parcels with a non-finite or unnormalised pose are left out.
+/// Whether two boxes overlap (separating axis test).
+fn boxes_overlap(a: &Solid, b: &Solid) -> bool {
+    let mut axes: Vec<Vector3<f64>> = Vec::with_capacity(15);
+    for i in 0..3 {
+        axes.push(a.axis(i));
+        axes.push(b.axis(i));
+        for j in 0..3 {
+            axes.push(a.axis(i).cross(&b.axis(j)));
+        }
+    }
+    axes.iter().all(|axis| {
+        let Some(axis) = axis.try_normalize(1e-9) else {
+            return true;
+        };
+        let (alo, ahi) = a.project(&axis);
+        let (blo, bhi) = b.project(&axis);
+        ahi >= blo && bhi >= alo
+    })
+}
+
+/// The point of `face` (of parcel `own`) nearest its centre, on a grid of ninths of the room
+/// the cup's disc has, with no other parcel within `clearance` of the cup's axis above it.
+fn clear_point(
+    face: &Face,
+    own: u32,
+    solids: &[Solid],
+    criteria: &Criteria,
+) -> Option<Point3<f64>> {
+    const STEPS: i32 = 4;
+    let room = criteria.cup_radius + criteria.edge_margin;
+    let (ra, rb) = ((face.a - room).max(0.0), (face.b - room).max(0.0));
+    let v = face.normal.cross(&face.u);
+    let mut points: Vec<Point3<f64>> = (-STEPS..=STEPS)
+        .flat_map(|i| (-STEPS..=STEPS).map(move |j| (i, j)))
+        .map(|(i, j)| {
+            let (s, t) = (i as f64 / STEPS as f64, j as f64 / STEPS as f64);
+            face.centre + face.u * (s * ra) + v * (t * rb)
+        })
+        .collect();
+    points.sort_by(|p, q| {
+        (p - face.centre)
+            .norm_squared()
+            .total_cmp(&(q - face.centre).norm_squared())
+    });
+    // A prism along the normal from just above the face to LOOK_HEIGHT over it.
+    let lift = 0.005;
+    let half = Vector3::new(criteria.clearance, criteria.clearance, LOOK_HEIGHT / 2.0);
+    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+        Matrix3::from_columns(&[face.u, v, face.normal]),
+    ));
+    points.into_iter().find(|p| {
+        let column = Solid {
+            id: own,
+            pose: Isometry3::from_parts(
+                (p.coords + face.normal * (lift + half.z)).into(),
+                rotation,
+            ),
+            half,
+        };
+        solids
+            .iter()
+            .filter(|o| o.id != own)
+            .all(|o| !boxes_overlap(&column, o))
+    })
+}
+
+/// Every parcel the operator could point at: the uncovered ones, highest face first, then
+/// the covered ones, highest face first. Parcels held by the gripper and parcels with a
+/// non-finite or unnormalised pose are left out.
 ///
 /// ```
 /// use kiste_interfaces::{ParcelPose, Pose};
 /// use kiste_operator_sim::{Criteria, offers};
 ///
-/// let parcel = |id, z| ParcelPose {
+/// let parcel = |id, x, z| ParcelPose {
 ///     id,
 ///     flags: 0,
 ///     size: [0.3, 0.3, 0.2],
 ///     mass: 2.0,
-///     pose: Pose { z, ..Pose::IDENTITY },
+///     pose: Pose { x, z, ..Pose::IDENTITY },
 /// };
-/// // Parcel 1 lies on parcel 0: only 1 is offered.
-/// let criteria = Criteria { max_face_tilt: 0.9, cup_radius: 0.03, edge_margin: 0.01 };
-/// let o = offers(&[parcel(0, 0.1), parcel(1, 0.3)], &criteria);
-/// assert_eq!(o.len(), 1);
-/// assert_eq!(o[0].parcel, 1);
+/// // Parcel 1 lies on the +x half of parcel 0: 1 comes first; 0 is covered, its grasp point
+/// // moved out from under 1.
+/// let criteria = Criteria { max_face_tilt: 0.9, cup_radius: 0.03, edge_margin: 0.01, clearance: 0.05 };
+/// let o = offers(&[parcel(0, 0.0, 0.1), parcel(1, 0.15, 0.3)], &criteria);
+/// assert_eq!(o.iter().map(|o| (o.parcel, o.covered)).collect::<Vec<_>>(), [(1, false), (0, true)]);
 /// assert!((o[0].grasp.translation.z - 0.4).abs() < 1e-9);
+/// assert!(o[1].grasp.translation.x < -0.05);
 /// ```
 pub fn offers(parcels: &[ParcelPose], criteria: &Criteria) -> Vec<Offer> {
     let solids: Vec<Solid> = parcels
@@ -194,22 +275,39 @@ pub fn offers(parcels: &[ParcelPose], criteria: &Criteria) -> Vec<Offer> {
                 .iter()
                 .filter(|o| o.id != s.id)
                 .any(|o| lies_above(s, criteria.edge_margin, o));
-            (tilt <= criteria.max_face_tilt && fits && !covered).then(|| Offer {
+            if !(tilt <= criteria.max_face_tilt && fits) {
+                return None;
+            }
+            let point = clear_point(&face, s.id, &solids, criteria)?;
+            Some(Offer {
                 parcel: s.id,
-                grasp: grasp_on(&face),
+                grasp: grasp_at(&face, &point),
                 tilt,
+                covered,
             })
         })
         .collect();
-    out.sort_by(|a, b| b.grasp.translation.z.total_cmp(&a.grasp.translation.z));
+    out.sort_by(|a, b| {
+        a.covered
+            .cmp(&b.covered)
+            .then(b.grasp.translation.z.total_cmp(&a.grasp.translation.z))
+    });
     out
 }
 
-/// The parcel the operator points at: the first of [`offers`] not in `tried`.
-pub fn choose(parcels: &[ParcelPose], criteria: &Criteria, tried: &[u32]) -> Option<Offer> {
+/// The parcel the operator points at: the first of [`offers`] not in `tried` that is not
+/// covered, or whose cover `gives_way` when it is lifted (asked only for covered offers, in
+/// their order, until one does).
+pub fn choose(
+    parcels: &[ParcelPose],
+    criteria: &Criteria,
+    tried: &[u32],
+    mut gives_way: impl FnMut(&Offer) -> bool,
+) -> Option<Offer> {
     offers(parcels, criteria)
         .into_iter()
-        .find(|o| !tried.contains(&o.parcel))
+        .filter(|o| !tried.contains(&o.parcel))
+        .find(|o| !o.covered || gives_way(o))
 }
 
 #[cfg(test)]
@@ -222,6 +320,7 @@ mod tests {
         max_face_tilt: 0.9,
         cup_radius: 0.03,
         edge_margin: 0.01,
+        clearance: 0.05,
     };
 
     fn parcel(id: u32, size: [f64; 3], pose: Isometry3<f64>) -> ParcelPose {
@@ -239,7 +338,7 @@ mod tests {
     }
 
     #[test]
-    fn the_highest_free_face_comes_first_and_a_covered_one_is_not_offered() {
+    fn the_highest_free_face_comes_first_and_a_covered_one_only_where_its_cover_gives_way() {
         let pile = [
             // 0 on the floor, 1 on 0's left half, 2 alone and lower than 1.
             parcel(0, [0.4, 0.3, 0.2], at(0.0, 0.0, 0.1)),
@@ -247,14 +346,25 @@ mod tests {
             parcel(2, [0.3, 0.3, 0.15], at(1.0, 0.0, 0.075)),
         ];
         let o = offers(&pile, &CRITERIA);
-        let ids: Vec<u32> = o.iter().map(|o| o.parcel).collect();
-        assert_eq!(ids, vec![1, 2]);
+        let ids: Vec<(u32, bool)> = o.iter().map(|o| (o.parcel, o.covered)).collect();
+        assert_eq!(ids, vec![(1, false), (2, false), (0, true)]);
         // The cup points down onto the face's centre.
         let z = o[0].grasp.rotation * Vector3::z();
         assert!((z - -Vector3::z()).norm() < 1e-9);
         assert!((o[0].grasp.translation.vector - Vector3::new(-0.1, 0.0, 0.3)).norm() < 1e-9);
-        assert_eq!(choose(&pile, &CRITERIA, &[1]).map(|o| o.parcel), Some(2));
-        assert_eq!(choose(&pile, &CRITERIA, &[1, 2]), None);
+        let never = |_: &Offer| false;
+        assert_eq!(
+            choose(&pile, &CRITERIA, &[1], never).map(|o| o.parcel),
+            Some(2)
+        );
+        assert_eq!(choose(&pile, &CRITERIA, &[1, 2], never), None);
+        // The covered one only where its cover gives way, and only asked about it.
+        let mut asked = Vec::new();
+        let o = choose(&pile, &CRITERIA, &[1, 2], |o: &Offer| {
+            asked.push(o.parcel);
+            true
+        });
+        assert_eq!((o.map(|o| o.parcel), asked), (Some(0), vec![0]));
     }
 
     #[test]
@@ -262,8 +372,12 @@ mod tests {
         let base = parcel(0, [0.3, 0.3, 0.2], at(0.0, 0.0, 0.1));
         // Flush beside it and taller: not on it.
         let beside = parcel(1, [0.3, 0.3, 0.4], at(0.3, 0.0, 0.2));
-        let o = offers(&[base, beside], &CRITERIA);
-        assert!(o.iter().any(|o| o.parcel == 0), "{o:?}");
+        let uncovered = |pile: &[ParcelPose], id: u32| {
+            offers(pile, &CRITERIA)
+                .iter()
+                .any(|o| o.parcel == id && !o.covered)
+        };
+        assert!(uncovered(&[base, beside], 0));
         // Tilted 30° about y, its low end reaching 4 cm over the base's +x edge above the face.
         let tilt = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.5);
         let leaning = parcel(
@@ -271,8 +385,7 @@ mod tests {
             [0.3, 0.3, 0.1],
             Isometry3::from_parts(Vector3::new(0.24, 0.0, 0.3).into(), tilt),
         );
-        let o = offers(&[base, leaning], &CRITERIA);
-        assert!(!o.iter().any(|o| o.parcel == 0), "{o:?}");
+        assert!(!uncovered(&[base, leaning], 0));
         // A tilted parcel with another above its raised side face (beside its top face): it
         // would be lifted with it.
         let tilted = parcel(
@@ -281,8 +394,39 @@ mod tests {
             Isometry3::from_parts(Vector3::new(0.0, 0.0, 0.2).into(), tilt),
         );
         let over_side = parcel(1, [0.1, 0.3, 0.1], at(-0.17, 0.0, 0.4));
-        assert!(offers(&[tilted], &CRITERIA).iter().any(|o| o.parcel == 0));
-        let o = offers(&[tilted, over_side], &CRITERIA);
+        assert!(uncovered(&[tilted], 0));
+        assert!(!uncovered(&[tilted, over_side], 0));
+    }
+
+    #[test]
+    fn the_grasp_point_moves_out_from_under_a_parcel_leaning_over_the_face() {
+        // A 40 x 30 cm top at z 0.2; a parcel leaning over its +x half, 10 cm up and more.
+        let base = parcel(0, [0.4, 0.3, 0.2], at(0.0, 0.0, 0.1));
+        let tilt = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.7);
+        let over = parcel(
+            1,
+            [0.1, 0.3, 0.3],
+            Isometry3::from_parts(Vector3::new(0.1, 0.0, 0.45).into(), tilt),
+        );
+        let o = offers(&[base, over], &CRITERIA);
+        let base_offer = o.iter().find(|o| o.parcel == 0).expect("offered");
+        assert!(base_offer.covered);
+        let g = base_offer.grasp.translation.vector;
+        // Away from the centre towards −x, the cup still on the face with its room.
+        assert!(g.x < -0.01 && g.x >= -0.2 + 0.04 - 1e-9, "{g}");
+        assert!((g.z - 0.2).abs() < 1e-9);
+        // The column over it is clear of the leaning parcel; over the centre it is not.
+        let leaning = Solid::from_msg(&over).unwrap();
+        let column = |x: f64| Solid {
+            id: 9,
+            pose: Isometry3::translation(x, 0.0, 0.2 + 0.005 + LOOK_HEIGHT / 2.0),
+            half: Vector3::new(CRITERIA.clearance, CRITERIA.clearance, LOOK_HEIGHT / 2.0),
+        };
+        assert!(boxes_overlap(&column(0.0), &leaning));
+        assert!(!boxes_overlap(&column(g.x), &leaning));
+        // A face with no clear point at all is not offered.
+        let roof = parcel(2, [0.6, 0.5, 0.05], at(0.0, 0.0, 0.6));
+        let o = offers(&[base, roof], &CRITERIA);
         assert!(!o.iter().any(|o| o.parcel == 0), "{o:?}");
     }
 

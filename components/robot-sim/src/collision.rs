@@ -116,10 +116,11 @@ pub struct CollisionMonitor {
     first: [Option<FirstContact>; FIRST_CONTACTS],
 }
 
-/// A collision kept for the stop report: the contact, the robot's position, the held parcel
-/// (its id and how far it had been lifted) if it was the held parcel that hit, and when it
-/// began (wall clock, ns since the Unix epoch: the components' logs carry the same clock).
-type FirstContact = (Contact, Joints, Option<(u32, f64)>, u64);
+/// A collision kept for the stop report: the contact, the robot's position, the position it
+/// was commanded to then, the held parcel (its id and how far it had been lifted) if it was
+/// the held parcel that hit, and when it began (wall clock, ns since the Unix epoch: the
+/// components' logs carry the same clock).
+type FirstContact = (Contact, Joints, Joints, Option<(u32, f64)>, u64);
 
 /// `ns` since the Unix epoch as a UTC time of day, `hh:mm:ss.mmm`.
 fn time_of_day(ns: u64) -> String {
@@ -224,6 +225,13 @@ impl CollisionMonitor {
     /// Checks the robot at `q`; returns the contact when a collision *starts* (the first
     /// colliding cycle after a free one), and counts it.
     pub fn check(&mut self, q: &Joints) -> Option<Contact> {
+        self.check_following(q, q)
+    }
+
+    /// [`CollisionMonitor::check`] of the robot at `q` while it was commanded to `commanded`
+    /// (the set-point it follows): the stop report then says whether the commanded position
+    /// collided too (the path did) or only the actual one (the servo's lag cut a corner).
+    pub fn check_following(&mut self, q: &Joints, commanded: &Joints) -> Option<Contact> {
         // A non-finite position is the limit check's business, not a collision.
         // The robot and the held parcel at `q` against everything but the parcels; the held
         // parcel against the parcels where the scene's physics had both (the parcels it
@@ -255,7 +263,7 @@ impl CollisionMonitor {
                 let now = std::time::SystemTime::now()
                     .duration_since(std::time::UNIX_EPOCH)
                     .map_or(0, |d| d.as_nanos() as u64);
-                *slot = Some((c, *q, held, now));
+                *slot = Some((c, *q, *commanded, held, now));
             }
             self.collisions += 1;
         }
@@ -289,13 +297,28 @@ impl CollisionMonitor {
         self.first
             .iter()
             .flatten()
-            .map(|(c, q, held, at)| {
+            .map(|(c, q, commanded, held, at)| {
                 let t = self.robot.tcp(q).translation;
                 let held = held
                     .map(|(id, lift)| format!("; parcel {id}, lifted {lift:.3} m"))
                     .unwrap_or_default();
+                let following = if commanded == q {
+                    String::new()
+                } else {
+                    let tc = self.robot.tcp(commanded).translation;
+                    let there = match self.robot.first_collision(&self.world, commanded, &self.query)
+                    {
+                        Ok(Some(other)) => format!("collides too: {}", self.describe(&other)),
+                        Ok(None) => "is free".to_string(),
+                        Err(e) => format!("cannot be checked: {e}"),
+                    };
+                    format!(
+                        "; commanded q = {commanded:.3?} (TCP {:.1} mm away), which {there}",
+                        (tc.vector - t.vector).norm() * 1e3
+                    )
+                };
                 format!(
-                    "{} at q = {q:.3?} (TCP at ({:.3}, {:.3}, {:.3}){held}), from {} UTC",
+                    "{} at q = {q:.3?} (TCP at ({:.3}, {:.3}, {:.3}){held}){following}, from {} UTC",
                     self.describe(c),
                     t.x,
                     t.y,
@@ -364,17 +387,12 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_parcel_in_the_arms_way_is_a_collision_counted_once_per_episode() {
-        let mut m = monitor();
-        let upright = [0.0, -FRAC_PI_2, FRAC_PI_2, 0.0, 0.0, 0.0];
-        assert!(m.check(&upright).is_none());
-        // A parcel right at the gripper's TCP.
-        let tcp = m.robot.tcp(&upright);
-        let parcel = ParcelPose {
+    /// Parcel 7 of `size`, centred at the TCP `tcp`.
+    fn parcel_at(tcp: &Isometry3<f64>, size: [f64; 3]) -> ParcelPose {
+        ParcelPose {
             id: 7,
             flags: 0,
-            size: [0.3, 0.3, 0.3],
+            size,
             mass: 1.0,
             pose: Pose {
                 x: tcp.translation.x,
@@ -382,7 +400,41 @@ mod tests {
                 z: tcp.translation.z,
                 ..Pose::IDENTITY
             },
-        };
+        }
+    }
+
+    #[test]
+    fn the_stop_report_says_whether_the_commanded_position_collided_too() {
+        let mut m = monitor();
+        let upright = [0.0, -FRAC_PI_2, FRAC_PI_2, 0.0, 0.0, 0.0];
+        let tcp = m.robot.tcp(&upright);
+        let parcel = parcel_at(&tcp, [0.2, 0.2, 0.2]);
+        m.apply_world(&header(1, NO_PARCEL), &[parcel]).unwrap();
+        // Commanded a quarter turn of axis 1 away, clear of the parcel: only the lagging
+        // actual position hit it.
+        let away = [FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, 0.0, 0.0, 0.0];
+        assert!(m.check_following(&upright, &away).is_some());
+        assert!(m.check_following(&away, &away).is_none());
+        // Commanded into it as well.
+        assert!(m.check_following(&upright, &upright).is_some());
+        let report = m.first_contacts();
+        assert_eq!(report.len(), 2, "{report:?}");
+        assert!(
+            report[0].contains("commanded q") && report[0].contains("which is free"),
+            "{}",
+            report[0]
+        );
+        assert!(!report[1].contains("commanded q"), "{}", report[1]);
+    }
+
+    #[test]
+    fn a_parcel_in_the_arms_way_is_a_collision_counted_once_per_episode() {
+        let mut m = monitor();
+        let upright = [0.0, -FRAC_PI_2, FRAC_PI_2, 0.0, 0.0, 0.0];
+        assert!(m.check(&upright).is_none());
+        // A parcel right at the gripper's TCP.
+        let tcp = m.robot.tcp(&upright);
+        let parcel = parcel_at(&tcp, [0.3, 0.3, 0.3]);
         m.apply_world(&header(1, NO_PARCEL), &[parcel]).unwrap();
         let c = m.check(&upright).expect("collision starts");
         assert!(m.describe(&c).contains("parcel"), "{}", m.describe(&c));

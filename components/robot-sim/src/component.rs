@@ -861,7 +861,10 @@ impl RobotSimComponent {
         state: &mut Output<ifc::RobotState>,
     ) {
         if let Some(monitor) = monitor {
-            if monitor.check(&message.position).is_some() {
+            if monitor
+                .check_following(&message.position, &message.commanded)
+                .is_some()
+            {
                 let _ = collisions.write(RobotEvent {
                     stamp_ns: message.stamp_ns,
                     cycle: message.cycle,

@@ -1455,13 +1455,7 @@ mod tests {
 
     /// Penetration depth of two parcels (m; 0 when apart or touching).
     fn penetration(a: &Parcel, b: &Parcel) -> f64 {
-        use crate::convert::{to_pose, to_vector};
-        let ca = parry3d::shape::Cuboid::new(to_vector(&(a.size / 2.0)));
-        let cb = parry3d::shape::Cuboid::new(to_vector(&(b.size / 2.0)));
-        parry3d::query::contact(&to_pose(&a.pose), &ca, &to_pose(&b.pose), &cb, 0.0)
-            .unwrap()
-            .map(|c| (-c.dist as f64).max(0.0))
-            .unwrap_or(0.0)
+        crate::scene::penetration(a, b, 0.0)
     }
 
     #[test]

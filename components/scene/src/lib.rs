@@ -66,4 +66,6 @@ pub use geometry::{
 };
 pub use physics::SettleReport;
 pub use raycast::{Hit, Ray};
-pub use scene::{Parcel, ParcelId, ParcelState, ParcelTruth, Pushing, ReleaseMode, Scene, Truth};
+pub use scene::{
+    LiftRehearsal, Parcel, ParcelId, ParcelState, ParcelTruth, Pushing, ReleaseMode, Scene, Truth,
+};

@@ -35,6 +35,43 @@ pub enum ParcelState {
     },
 }
 
+/// What lifting a parcel straight up would do to the others ([`Scene::rehearse_lift`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LiftRehearsal {
+    /// The deepest overlap of the lifted parcel with another one during the lift, metres (0:
+    /// none).
+    pub deepest: f64,
+    /// The parcel it overlapped deepest, if any.
+    pub against: Option<ParcelId>,
+    /// How far the parcel that rose most rose, metres, once the others settled under the
+    /// lifted one: one lying on it rides along, one leaning on its edge slides off.
+    pub carried: f64,
+    /// That parcel, if any rose.
+    pub carried_parcel: Option<ParcelId>,
+}
+
+impl LiftRehearsal {
+    /// Whether every other parcel gave way: none overlapped the lifted one, none rose more
+    /// than `rise` with it.
+    pub fn gives_way(&self, rise: f64) -> bool {
+        self.deepest == 0.0 && self.carried <= rise
+    }
+}
+
+/// How deep parcel `a`, shrunk by `shrink` on every side, overlaps parcel `b`, metres (0 when
+/// apart or touching).
+pub(crate) fn penetration(a: &Parcel, b: &Parcel, shrink: f64) -> f64 {
+    use crate::convert::{to_pose, to_vector};
+    let half = (a.size / 2.0).map(|h| (h - shrink).max(1e-4));
+    let ca = parry3d::shape::Cuboid::new(to_vector(&half));
+    let cb = parry3d::shape::Cuboid::new(to_vector(&(b.size / 2.0)));
+    parry3d::query::contact(&to_pose(&a.pose), &ca, &to_pose(&b.pose), &cb, 0.0)
+        .ok()
+        .flatten()
+        .map(|c| (-c.dist as f64).max(0.0))
+        .unwrap_or(0.0)
+}
+
 /// A box-shaped parcel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Parcel {
@@ -530,6 +567,88 @@ impl Scene {
         }
         self.rebuild();
         Ok(())
+    }
+
+    /// Rehearses lifting parcel `id` straight up by `height` at `speed` (m/s), on a copy:
+    /// the scene itself is unchanged. The lift runs the physics of a real one
+    /// ([`Scene::start_pushing`]) in 12 ms steps: a neighbour resting on the parcel's edge is
+    /// pushed aside, one that cannot give way (wedged against a wall, or held down by another)
+    /// keeps overlapping it, which is what the simulated robot counts as a collision; one
+    /// lying on it rides along. At the top the others settle, as the scene component lets
+    /// them once a lift rose `settle_after_lift`. `tolerance` shrinks the lifted parcel on
+    /// every side for the overlap (a parcel lifted out of a settled pile touches its
+    /// neighbours by millimetres).
+    ///
+    /// ```
+    /// use kiste_scene::{CellDescription, Contents, Scene};
+    /// use nalgebra::{Isometry3, Vector3};
+    ///
+    /// let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/cells/reference-cell.ron");
+    /// let mut desc = CellDescription::load(path.as_ref())?;
+    /// desc.contents = Contents::Parcels(Vec::new());
+    /// let mut scene = Scene::load(&desc)?;
+    /// let low = scene.add_parcel(Vector3::new(0.4, 0.3, 0.2), 5.0, Isometry3::translation(2.0, 0.0, 0.1))?;
+    /// let top = scene.add_parcel(Vector3::new(0.3, 0.2, 0.1), 2.0, Isometry3::translation(2.0, 0.0, 0.25))?;
+    /// assert!(scene.settle().at_rest);
+    /// // Lifting the top parcel disturbs nothing; lifted, the one under it carries it along.
+    /// assert!(scene.rehearse_lift(top, 0.3, 0.4, 0.005)?.gives_way(0.05));
+    /// let under = scene.rehearse_lift(low, 0.3, 0.4, 0.005)?;
+    /// assert_eq!(under.carried_parcel, Some(top));
+    /// assert!(under.carried > 0.25 && !under.gives_way(0.05));
+    /// # Ok::<(), kiste_scene::SceneError>(())
+    /// ```
+    pub fn rehearse_lift(
+        &self,
+        id: ParcelId,
+        height: f64,
+        speed: f64,
+        tolerance: f64,
+    ) -> Result<LiftRehearsal, SceneError> {
+        const CYCLE: f64 = 0.012;
+        if !(height.is_finite() && height >= 0.0) {
+            return Err(invalid("height", "must be finite and >= 0"));
+        }
+        if !(speed.is_finite() && speed > 0.0) {
+            return Err(invalid("speed", "must be finite and > 0"));
+        }
+        let start = self.parcel(id).ok_or(SceneError::UnknownParcel(id))?.pose;
+        let mut copy = self.clone();
+        copy.attach(id, &start)?;
+        let mut pushing = copy.start_pushing().ok_or(SceneError::UnknownParcel(id))?;
+        let steps = ((height / (speed * CYCLE)).ceil() as usize).max(1);
+        let dt = height / speed / steps as f64;
+        let mut out = LiftRehearsal {
+            deepest: 0.0,
+            against: None,
+            carried: 0.0,
+            carried_parcel: None,
+        };
+        for k in 1..=steps {
+            let up = Vector3::z() * (height * k as f64 / steps as f64);
+            let at = Isometry3::from_parts((start.translation.vector + up).into(), start.rotation);
+            copy.move_gripper_pushing(&mut pushing, &at, dt)?;
+            let Some(held) = copy.parcel(id) else { break };
+            for other in copy.parcels.iter().filter(|p| p.id != id) {
+                let depth = penetration(held, other, tolerance);
+                if depth > out.deepest {
+                    out.deepest = depth;
+                    out.against = Some(other.id);
+                }
+            }
+        }
+        drop(pushing);
+        copy.settle();
+        for p in copy.parcels.iter().filter(|p| p.id != id) {
+            let before = self
+                .parcel(p.id)
+                .map_or(p.pose.translation.z, |b| b.pose.translation.z);
+            let rise = p.pose.translation.z - before;
+            if rise > out.carried {
+                out.carried = rise;
+                out.carried_parcel = Some(p.id);
+            }
+        }
+        Ok(out)
     }
 
     /// Lets the free parcels settle with physics until at rest (or the step limit); attached
