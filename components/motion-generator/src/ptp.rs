@@ -24,6 +24,9 @@ use crate::check::{LimitViolation, Tolerance, check_trajectory};
 use crate::limits::{AXES, JointLimits, Joints, LimitsError};
 use crate::state::{JointState, StateViolation};
 
+/// Axes moving less than this (rad) keep their own limits on a straight line: they stay put.
+const LINE_EPSILON: f64 = 1e-9;
+
 /// How the axes of one trajectory are coordinated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Synchronization {
@@ -184,7 +187,8 @@ pub struct PtpGenerator {
     time: f64,
     duration: f64,
     loaded: Loaded,
-    /// The active trajectory is a velocity-interface stop (ends exactly at rest).
+    /// The active trajectory ends at rest: a velocity-interface stop or a move to a target
+    /// at rest (its end state is set exactly at rest).
     stops: bool,
     state: JointState,
 }
@@ -337,6 +341,39 @@ impl PtpGenerator {
             input.max_acceleration[axis] = dynamics.axes[axis].max_acceleration;
             input.max_jerk[axis] = dynamics.axes[axis].max_jerk;
         }
+        // Phase-synchronised from rest to rest, every axis gets the straight line's limits
+        // projected onto it: all axes then run one normalised profile, and the motion stays
+        // on the line — time-optimal for it, the slowest axis in each derivative at its
+        // limit. (rsruckig's own phase synchronisation copies the limiting axis's timing to
+        // the others and, where that breaks another axis's limit, falls back to time
+        // synchronisation without saying so: measured, 5 % of random rest-to-rest moves
+        // left their line by up to 0.25 rad — the planner checks those lines.)
+        let at_rest = |v: &[f64]| v.iter().all(|x| *x == 0.0);
+        if sync == Synchronization::Phase
+            && kind == Loaded::Target
+            && at_rest(&from.velocity)
+            && at_rest(&from.acceleration)
+            && (0..AXES).all(|i| input.target_velocity[i] == 0.0)
+        {
+            let d: Joints =
+                core::array::from_fn(|i| (input.target_position[i] - from.position[i]).abs());
+            let along = |limit: &dyn Fn(usize) -> f64| {
+                (0..AXES)
+                    .filter(|&i| d[i] > LINE_EPSILON)
+                    .map(|i| limit(i) / d[i])
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let v = along(&|i| input.max_velocity[i]);
+            let a = along(&|i| input.max_acceleration[i]);
+            let j = along(&|i| input.max_jerk[i]);
+            if v.is_finite() && a.is_finite() && j.is_finite() {
+                for axis in (0..AXES).filter(|&i| d[i] > LINE_EPSILON) {
+                    input.max_velocity[axis] = v * d[axis];
+                    input.max_acceleration[axis] = a * d[axis];
+                    input.max_jerk[axis] = j * d[axis];
+                }
+            }
+        }
         // The position range is enforced by the exact analytic check below, not by rsruckig's
         // position-limit option: on the random test set that option repaired no additional
         // case, let some trajectories leave the range silently, and formats (allocates) an
@@ -367,8 +404,9 @@ impl PtpGenerator {
         self.duration = self.active.get_duration();
         self.time = 0.0;
         self.loaded = kind;
-        self.stops =
-            kind == Loaded::Velocity && self.input.target_velocity.iter().all(|v| *v == 0.0);
+        // A stop, or a move to a target at rest, ends exactly at rest (the next straight
+        // line starts from rest).
+        self.stops = self.input.target_velocity.iter().all(|v| *v == 0.0);
         self.state = *from;
         Ok(PlanInfo {
             duration: self.duration,
@@ -397,7 +435,7 @@ impl PtpGenerator {
             let mut s = self.state;
             self.sample_at(self.duration, &mut s);
             if self.stops {
-                // A stop ends at rest by construction; remove rounding residue.
+                // It ends at rest by construction; remove rounding residue.
                 s.velocity = [0.0; AXES];
                 s.acceleration = [0.0; AXES];
             }

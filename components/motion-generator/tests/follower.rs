@@ -83,6 +83,39 @@ fn distance_to_segment(p: &Joints, a: &Joints, b: &Joints) -> f64 {
     distance(p, &q)
 }
 
+/// The planner checks stop-at-each motions as straight joint-space lines: every random
+/// rest-to-rest move, at full speed and scaled down, must stay on its line (rsruckig's own
+/// phase synchronisation left it in 143 of 3000 such moves, by up to 0.25 rad).
+#[test]
+fn random_stop_at_each_moves_stay_on_their_line() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let limits = JointLimits::kr150();
+    let cfg = config(0.012);
+    for trial in 0..600 {
+        let a = random_position(&mut rng, &limits);
+        let b = random_position(&mut rng, &limits);
+        let scale = [1.0, 0.8, 0.5, 0.25][trial % 4];
+        let mut f = PathFollower::new(&cfg, &JointState::at_rest(a)).unwrap();
+        let wps = [b];
+        f.set_path(&Path {
+            id: 1,
+            waypoints: &wps,
+            speed_scale: scale,
+            mode: PathMode::StopAtEach,
+        })
+        .unwrap();
+        let samples = run_to_rest(&mut f, &limits.scaled(scale), 100_000);
+        assert_eq!(samples.last().unwrap().state, MotionState::Done);
+        for s in &samples {
+            let d = distance_to_segment(&s.position, &a, &b);
+            assert!(
+                d < 1e-9,
+                "trial {trial} (scale {scale}): {d} rad off the line {a:?} → {b:?}"
+            );
+        }
+    }
+}
+
 #[test]
 fn stop_at_each_runs_straight_lines_and_rests_at_every_waypoint() {
     let mut f = PathFollower::new(&config(0.004), &JointState::at_rest(HOME)).unwrap();
