@@ -584,6 +584,10 @@ impl StateValidity for AwayFromWalls<'_> {
     }
 }
 
+/// How far inside the container's walls a parcel estimated without a snapshot box under the
+/// grasp ends, m.
+const INSIDE_MARGIN: f64 = 0.005;
+
 /// How often a run that cannot be blended whole is split in two (at most 2^this pieces).
 const MAX_SPLITS: usize = 3;
 
@@ -1064,6 +1068,18 @@ impl PickPlanner {
     /// configured default size is used.
     pub fn estimate_parcel(&self, grasp: &Isometry3<f64>) -> HeldEstimate {
         let p = &self.params;
+        let inner = self.world.cell().container().inner_size;
+        let (ix, iy) = (
+            inner.x / 2.0 - INSIDE_MARGIN,
+            inner.y / 2.0 - INSIDE_MARGIN,
+        );
+        // A footprint (container frame) cut to the container's inside, keeping `point`.
+        let inside_container = |lo: [f64; 2], hi: [f64; 2], point: [f64; 2]| {
+            (
+                [lo[0].max(-ix).min(point[0]), lo[1].max(-iy).min(point[1])],
+                [hi[0].min(ix).max(point[0]), hi[1].min(iy).max(point[1])],
+            )
+        };
         let container = *self.world.container_pose();
         let g = container.inverse() * Point3::from(grasp.translation.vector);
         let floor_z = self.world.cell().container().wall_thickness;
@@ -1096,10 +1112,15 @@ impl PickPlanner {
         let mut lower = Vec::new();
         let (lo, hi) = match seed {
             None => {
+                // No box of the snapshot holds the face (a top in the sensor's shadow by a
+                // wall, which an operator sees): a parcel of the default size around the
+                // grasp point, but inside the container — it lies in it, and a wall beside
+                // the face would otherwise refuse every lift.
                 let s = p.default_parcel_size;
-                (
+                inside_container(
                     [g.x - s[0] / 2.0, g.y - s[1] / 2.0],
                     [g.x + s[0] / 2.0, g.y + s[1] / 2.0],
+                    [g.x, g.y],
                 )
             }
             Some((i, sb)) => {
@@ -1310,6 +1331,13 @@ impl PickPlanner {
             hi[0].max(g.x + mx).min(g.x + hx),
             hi[1].max(g.y + my).min(g.y + hy),
         ];
+        // Nothing seen of it (no box under the cup): it lies inside the container, as the
+        // assumed flat top does.
+        let (lo, hi) = if own.is_empty() {
+            inside_container(lo, hi, [g.x, g.y])
+        } else {
+            (lo, hi)
+        };
         let carry = HeldParcel {
             inflate: 0.0,
             ..HeldParcel::from_poses(

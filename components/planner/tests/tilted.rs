@@ -1,6 +1,7 @@
-//! Parcels gripped on tilted faces in the parcel cell (the 1.1 m lance, the KR 150 on a
-//! 0.8 m pedestal): an operator's grasp whose approach along the normal is blocked is tilted
-//! towards the vertical first (the lance leans less towards the wall the normal leans to).
+//! Operators' grasps in the parcel cell (the 1.1 m lance, the KR 150 on a 0.8 m pedestal):
+//! one whose approach along a tilted face's normal is blocked is tilted towards the vertical
+//! first (the lance leans less towards the wall the normal leans to); one on a top the scan
+//! did not see is lifted as a parcel inside the walls.
 
 use std::f64::consts::FRAC_PI_2;
 use std::path::Path;
@@ -116,4 +117,25 @@ fn an_operators_grasp_is_tilted_towards_the_vertical_where_its_normal_is_blocked
         (off_vertical - (0.65 - 0.15)).abs() < 0.01,
         "the cup goes in {off_vertical} rad off the vertical"
     );
+}
+
+#[test]
+fn an_operators_grasp_on_a_top_the_scan_did_not_see_is_lifted_inside_the_walls() {
+    let mut planner = parcel_cell_planner();
+    // 16 x 23 x 33 cm standing on end, its top 7 mm from the front wall: in the laser's
+    // shadow behind that wall, so no box of the snapshot holds it. The parcel assumed around
+    // the operator's grasp ends at the wall, and the lift straight up along it is free.
+    let container = *planner.world().cell().container();
+    let size = Vector3::new(0.16, 0.23, 0.33);
+    let x = -container.inner_size.x / 2.0 + 0.007 + size.x / 2.0;
+    let parcel = on_the_floor(&container, x, 0.18, &size, UnitQuaternion::identity());
+    planner.set_snapshot_boxes(&[]);
+    let face = container.pose * parcel * Translation3::new(0.0, 0.0, size.z / 2.0);
+    let centre = Point3::from(face.translation.vector);
+    let base = planner.robot().base().translation.vector;
+    let grasp = grasp_on_face(&face, 0.0, 0.0, radial_yaw(&face, &centre, &base), 1);
+    let est = planner.estimate_parcel(&kiste_scene::component::pose_from_msg(&grasp.pose).unwrap());
+    assert!(est.own.is_empty(), "no snapshot box holds the face");
+    let plan = plan_operator(&planner, &grasp);
+    assert!(plan.waypoints.len() > 2);
 }
