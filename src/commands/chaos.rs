@@ -6,8 +6,10 @@
 //! - `NAME@TIME`: kill component `NAME` once, `TIME` after the deployment came up
 //!   (`vision@20s`, `planner@1m`);
 //! - `random@PERIOD`: every `PERIOD`, kill one component chosen at random (seeded, so a run
-//!   repeats) among those that are not a motion generator, an RSI driver or a simulated robot
-//!   — killing those is a different experiment (the robot brakes), so name them explicitly.
+//!   repeats) among those with a restart policy that are not a motion generator, an RSI
+//!   driver or a simulated robot — killing those is a different experiment (the robot
+//!   brakes), so name them explicitly; a component without a restart policy (the simulated
+//!   world, `scene`) ends the deployment when it ends, which is no fault to recover from.
 //!
 //! ```text
 //! kiste deploy configs/parcel-cell.ron --chaos vision@20s,planner@45s,random@60s
@@ -15,7 +17,7 @@
 
 use std::time::Duration;
 
-use kiste_deployer::model::ValidDeployment;
+use kiste_deployer::model::{RestartPolicy, ValidDeployment};
 use kiste_deployer::supervise::Supervisor;
 use serde_json::{Value, json};
 
@@ -52,11 +54,17 @@ impl Chaos {
                 let candidates: Vec<String> = d
                     .components
                     .iter()
-                    .filter(|c| !SPARED_TYPES.contains(&c.type_name.as_str()))
+                    .filter(|c| {
+                        !SPARED_TYPES.contains(&c.type_name.as_str())
+                            && c.restart != RestartPolicy::Never
+                    })
                     .map(|c| c.name.clone())
                     .collect();
                 if candidates.is_empty() {
-                    return Err(format!("--chaos '{event}': no component to pick from"));
+                    return Err(format!(
+                        "--chaos '{event}': no component to pick from (none with a restart \
+                         policy but the motion generator, the RSI driver and the robot)"
+                    ));
                 }
                 random = Some((at, candidates, at));
             } else if d.component(name).is_some() {
@@ -115,5 +123,51 @@ impl Chaos {
     /// Every kill so far, for the report.
     pub fn report(&self) -> Value {
         Value::Array(self.done.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deployment of a ticker (no restart policy), a relay that restarts and a sink that
+    /// always does, validated as `kiste deploy` validates it.
+    fn deployment() -> ValidDeployment {
+        let dir = std::env::temp_dir().join(format!("kiste-chaos-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("chaos.ron");
+        std::fs::write(
+            &file,
+            r#"(
+    name: "chaos-unit",
+    components: {
+        "source": (type: "ticker"),
+        "relay": (type: "relay", restart: OnFailure(max: 3)),
+        "sink": (type: "tick-sink", restart: Always),
+    },
+    connections: [
+        (from: "source.tick", to: "relay.input", policy: Buffer(8)),
+        (from: "relay.output", to: "sink.input", policy: Buffer(8)),
+    ],
+)"#,
+        )
+        .unwrap();
+        let d = crate::commands::deploy::load(file.to_str().unwrap()).expect("valid");
+        let _ = std::fs::remove_dir_all(&dir);
+        d
+    }
+
+    #[test]
+    fn random_kills_pick_only_components_that_restart() {
+        let d = deployment();
+        let chaos = Chaos::parse("random@10s", &d).unwrap();
+        let (_, candidates, _) = chaos.random.expect("a random plan");
+        assert_eq!(candidates, ["relay", "sink"]);
+        // Named, a component without a restart policy can still be killed.
+        let named = Chaos::parse("source@1s", &d).unwrap();
+        assert_eq!(
+            named.planned,
+            [(Duration::from_secs(1), "source".to_string())]
+        );
     }
 }

@@ -1069,10 +1069,7 @@ impl PickPlanner {
     pub fn estimate_parcel(&self, grasp: &Isometry3<f64>) -> HeldEstimate {
         let p = &self.params;
         let inner = self.world.cell().container().inner_size;
-        let (ix, iy) = (
-            inner.x / 2.0 - INSIDE_MARGIN,
-            inner.y / 2.0 - INSIDE_MARGIN,
-        );
+        let (ix, iy) = (inner.x / 2.0 - INSIDE_MARGIN, inner.y / 2.0 - INSIDE_MARGIN);
         // A footprint (container frame) cut to the container's inside, keeping `point`.
         let inside_container = |lo: [f64; 2], hi: [f64; 2], point: [f64; 2]| {
             (
