@@ -344,7 +344,9 @@ pub struct HeldEstimate {
     /// Indices of the snapshot boxes within the largest footprint around the grasp point, or
     /// under the lift's flat top, whose tops lie below the grasped face's plane (by more than
     /// `surface_tolerance`): lower neighbours and the parcel's own sides. Lifted straight up, the parcel moves
-    /// away from them, so the lift is checked without them too.
+    /// away from them, so the lift is checked without them too. Where no box holds the
+    /// grasped face (`own` empty), also the boxes around the grasp point no higher than the
+    /// face: the part of it the scan did see.
     pub below: Vec<usize>,
     /// Indices of the snapshot boxes within `lift_guard` of a box of the flat top and above
     /// the grasped face's plane by more than `surface_tolerance` (and at least
@@ -1113,12 +1115,24 @@ impl PickPlanner {
                 // wall, which an operator sees): a parcel of the default size around the
                 // grasp point, but inside the container — it lies in it, and a wall beside
                 // the face would otherwise refuse every lift.
+                // What the scan saw within that footprint no higher than the face — lower
+                // parcels it stands on or beside, and the part of the face itself it did see
+                // (a box top is its highest point plus the margin) — the lift leaves, as a
+                // seen face's parcel leaves the lower boxes under its footprint.
                 let s = p.default_parcel_size;
-                inside_container(
+                let (lo, hi) = inside_container(
                     [g.x - s[0] / 2.0, g.y - s[1] / 2.0],
                     [g.x + s[0] / 2.0, g.y + s[1] / 2.0],
                     [g.x, g.y],
-                )
+                );
+                below.extend(self.boxes.iter().enumerate().filter_map(|(j, b)| {
+                    let inside = b.max[0] > lo[0]
+                        && b.min[0] < hi[0]
+                        && b.max[1] > lo[1]
+                        && b.min[1] < hi[1];
+                    (inside && b.max[2] <= g.z + tol + 0.05).then_some(j)
+                }));
+                (lo, hi)
             }
             Some((i, sb)) => {
                 // The grasped face's plane (its normal is the grasp's −z): a box belongs to

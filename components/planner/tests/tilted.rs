@@ -124,12 +124,26 @@ fn an_operators_grasp_on_a_top_the_scan_did_not_see_is_lifted_inside_the_walls()
     let mut planner = parcel_cell_planner();
     // 16 x 23 x 33 cm standing on end, its top 7 mm from the front wall: in the laser's
     // shadow behind that wall, so no box of the snapshot holds it. The parcel assumed around
-    // the operator's grasp ends at the wall, and the lift straight up along it is free.
+    // the operator's grasp ends at the wall, and the lift straight up along it is free. Beside
+    // it stands a parcel 18 cm high, which the scan saw: lower than the face, the lift leaves
+    // it (the last parcel of a soak leaned on one so), as it leaves the part of its own top
+    // the scan saw.
     let container = *planner.world().cell().container();
     let size = Vector3::new(0.16, 0.23, 0.33);
     let x = -container.inner_size.x / 2.0 + 0.007 + size.x / 2.0;
     let parcel = on_the_floor(&container, x, 0.18, &size, UnitQuaternion::identity());
-    planner.set_snapshot_boxes(&[]);
+    let floor = container.wall_thickness;
+    let beside = kiste_interfaces::picking::CollisionBox {
+        min: [x + size.x / 2.0 - 0.02, 0.08, floor],
+        max: [x + size.x / 2.0 + 0.18, 0.3, floor + 0.18],
+    };
+    // The back edge of its top the laser did see, a box as high as the face plus the margin.
+    let top = floor + size.z;
+    let edge = kiste_interfaces::picking::CollisionBox {
+        min: [x + size.x / 2.0 - 0.04, 0.1, floor],
+        max: [x + size.x / 2.0, 0.14, top + 0.02],
+    };
+    planner.set_snapshot_boxes(&[beside, edge]);
     let face = container.pose * parcel * Translation3::new(0.0, 0.0, size.z / 2.0);
     let centre = Point3::from(face.translation.vector);
     let base = planner.robot().base().translation.vector;
