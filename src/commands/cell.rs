@@ -121,7 +121,7 @@ fn capture_world(
     timeout: Duration,
 ) -> Result<kiste_scene::Scene, String> {
     use iceoryx2::prelude::*;
-    use kiste_interfaces::{ParcelPose, SceneStateHeader, parcel_flags};
+    use kiste_interfaces::{ParcelPose, SceneStateHeader};
     use kiste_realtime::ports::SliceFrame;
 
     let info = kiste_deployer::rundir::RunInfo::load(name)?;
@@ -168,16 +168,12 @@ fn capture_world(
     loop {
         match subscriber.receive() {
             Ok(Some(sample)) => {
-                let free: Vec<ParcelPose> = sample
-                    .payload()
-                    .iter()
-                    .filter(|p| p.flags & parcel_flags::ATTACHED == 0)
-                    .copied()
-                    .collect();
-                let mut header = sample.user_header().header;
-                header.parcels = free.len() as u32;
-                kiste_scene::component::apply_world_state(&mut scene, &header, &free)
-                    .map_err(|e| format!("'{service}': {e}"))?;
+                kiste_scene::component::apply_pile_state(
+                    &mut scene,
+                    &sample.user_header().header,
+                    sample.payload(),
+                )
+                .map_err(|e| format!("'{service}': {e}"))?;
                 return Ok(scene);
             }
             Ok(None) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(5)),

@@ -20,12 +20,12 @@
 //! steeply for the cup: the ones they lean on are lifted from under them and they fall flat.
 
 use kiste_interfaces::picking::{GraspCandidate, GraspKind, HelpRequest};
-use kiste_interfaces::{ParcelPose, SceneStateHeader, parcel_flags};
+use kiste_interfaces::{ParcelPose, SceneStateHeader};
 use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Input, Output, Ports, Read,
     SliceInput,
 };
-use kiste_scene::component::{apply_world_state, pose_to_msg};
+use kiste_scene::component::{apply_pile_state, pose_to_msg};
 use kiste_scene::{CellDescription, Contents, ParcelId, Scene};
 use serde::{Deserialize, Serialize};
 
@@ -206,17 +206,7 @@ impl Rehearsal {
         parcels: &[ParcelPose],
         offer: &Offer,
     ) -> bool {
-        // A held parcel hangs from the gripper, out of the pile.
-        let free: Vec<ParcelPose> = parcels
-            .iter()
-            .filter(|p| p.flags & parcel_flags::ATTACHED == 0)
-            .copied()
-            .collect();
-        let header = SceneStateHeader {
-            parcels: free.len() as u32,
-            ..*header
-        };
-        if let Err(e) = apply_world_state(&mut self.scene, &header, &free) {
+        if let Err(e) = apply_pile_state(&mut self.scene, header, parcels) {
             tracing::warn!("operator: cannot rehearse on the world state: {e}");
             return false;
         }

@@ -258,6 +258,26 @@ pub fn apply_world_state(
     Ok(())
 }
 
+/// [`apply_world_state`] of the parcels lying in the pile, leaving out the one the gripper
+/// holds (it hangs from the gripper, out of the pile): what a copy of the pile for a scene
+/// file or a rehearsed lift takes from the `world` port.
+pub fn apply_pile_state(
+    scene: &mut Scene,
+    header: &SceneStateHeader,
+    parcels: &[ParcelPose],
+) -> Result<(), WorldStateError> {
+    let free: Vec<ParcelPose> = parcels
+        .iter()
+        .filter(|p| p.flags & parcel_flags::ATTACHED == 0)
+        .copied()
+        .collect();
+    let header = SceneStateHeader {
+        parcels: free.len() as u32,
+        ..*header
+    };
+    apply_world_state(scene, &header, &free)
+}
+
 // ---------------------------------------------------------------------------------------------
 // The robot: flange pose from joint positions
 // ---------------------------------------------------------------------------------------------
