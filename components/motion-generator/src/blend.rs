@@ -16,6 +16,18 @@
 //! Because all axes of a segment share `T`, the velocity vector at a waypoint points along a
 //! blend of the two segment directions, so the joint-space path turns smoothly. The last
 //! waypoint is always reached at rest.
+//!
+//! Dense waypoints make the motion crawl (a stop must fit into each short segment), and better
+//! pass-through states do not help. Tried and dropped (2026-12-23): passing every waypoint with the
+//! velocity *and acceleration* of one jerk-limited profile along the whole run. Between
+//! waypoints 3 cm apart at 0.6 rad/s a segment lasts about 45 ms, and a jerk-limited motion
+//! of that duration between fixed end states (position, velocity, acceleration) has almost
+//! no freedom left (about `j·T³/12`, 7 µrad on A2): end states sampled from a profile along a
+//! polyline are never that consistent, and rsruckig found each segment only as a detour of
+//! about a second (a 20-waypoint lift took 21 s instead of 1 s). Dense runs need one
+//! trajectory through the whole path (a time-parametrised spline), not point-to-point
+//! segments; until then the planner runs straight motions through few of their waypoints,
+//! held near their line (its `straight_tolerance`).
 
 use rsruckig::brake::velocity_cap_third_order;
 

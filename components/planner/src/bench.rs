@@ -66,15 +66,26 @@ pub struct SegmentTimes {
 /// them: each run of blended waypoints up to the stop that ends it as one blended path, each
 /// stop after a stop as a line from rest to rest.
 pub fn robot_time(planner: &PickPlanner, plan: &PickPlan) -> Result<[f64; 3], String> {
+    let parts = robot_time_by_part(planner, plan)?;
+    Ok([
+        parts[0] + parts[1],
+        parts[2] + parts[3] + parts[4],
+        parts[5] + parts[6],
+    ])
+}
+
+/// The robot time of each of `plan`'s seven parts (see [`PartTimes`]), run as in
+/// [`robot_time`]: where a pick's time goes.
+pub fn robot_time_by_part(planner: &PickPlanner, plan: &PickPlan) -> Result<[f64; 7], String> {
     let model = &planner.params().execution;
     let wps = &plan.waypoints;
-    let mut times = [0.0; 3];
+    let mut times = [0.0; 7];
     let Some(first) = wps.first() else {
         return Ok(times);
     };
     let mut at = first.position;
     let mut run: Vec<Joints> = Vec::new();
-    for w in &wps[1..] {
+    for (i, w) in wps.iter().enumerate().skip(1) {
         run.push(w.position);
         if w.stop == 0 {
             continue;
@@ -84,12 +95,48 @@ pub fn robot_time(planner: &PickPlanner, plan: &PickPlan) -> Result<[f64; 3], St
         } else {
             kiste_motion_generator::follower::PathMode::StopAtEach
         };
-        let segment = (w.segment as usize).min(2);
-        times[segment] += model.run_time(&at, &run, mode)?;
+        // A run lies within one part: the part of the stop that ends it.
+        let part = plan.waypoint_parts.get(i).copied().unwrap_or(0).min(6);
+        times[part] += model.run_time(&at, &run, mode)?;
         at = w.position;
         run.clear();
     }
     Ok(times)
+}
+
+/// Robot time by part of a pick: the seven runs between the plan's fixed stops.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct PartTimes {
+    /// Free space from the start to the pre-grasp.
+    pub approach: Stats,
+    /// Straight along the grasp normal onto the face.
+    pub straight_approach: Stats,
+    /// Straight up out of the container with the parcel.
+    pub lift: Stats,
+    /// Free space to above the drop-off.
+    pub transfer: Stats,
+    /// Straight down onto the drop-off.
+    pub place: Stats,
+    /// Straight up from the released parcel.
+    pub retreat_up: Stats,
+    /// Free space back to the scan pose (none where the pick ends out of the sensors' view).
+    pub back: Stats,
+}
+
+impl PartTimes {
+    /// The statistics of each part over `times` (one `[f64; 7]` per plan).
+    pub fn of(times: &[[f64; 7]]) -> PartTimes {
+        let part = |k: usize| Stats::of(&times.iter().map(|t| t[k]).collect::<Vec<_>>());
+        PartTimes {
+            approach: part(0),
+            straight_approach: part(1),
+            lift: part(2),
+            transfer: part(3),
+            place: part(4),
+            retreat_up: part(5),
+            back: part(6),
+        }
+    }
 }
 
 /// What `kiste bench planner` prints (JSON).
@@ -130,6 +177,8 @@ pub struct PlannerBenchReport {
     pub robot_time_s: Stats,
     /// The same by segment: start to grasp, grasp to the place pose, the retreat, s.
     pub robot_time_by_segment_s: SegmentTimes,
+    /// The same by part of the pick, s.
+    pub robot_time_by_part_s: PartTimes,
     /// Visible faces with a complete pick from the scan pose (three grasps on the face
     /// alone): how much of the pile the arm with this gripper can take right now.
     pub pickable_faces: usize,
@@ -376,6 +425,7 @@ pub fn run_bench_in(
         (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut plans = Vec::new();
     let (mut robot, mut by_segment) = (Vec::new(), [Vec::new(), Vec::new(), Vec::new()]);
+    let mut by_part: Vec<[f64; 7]> = Vec::new();
     let nf = world.faces.len();
     let truth = CellGeometry::from_scene(&world.scene).map_err(|e| e.to_string())?;
     for q in 0..queries {
@@ -426,12 +476,14 @@ pub fn run_bench_in(
                 red.push(100.0 * (1.0 - plan.length / plan.raw_length.max(1e-12)));
                 wps.push(plan.waypoints.len() as f64);
                 tried.push(plan.tried as f64);
-                match robot_time(planner, &plan) {
+                match robot_time_by_part(planner, &plan) {
                     Ok(t) => {
                         robot.push(t.iter().sum());
-                        for (all, t) in by_segment.iter_mut().zip(t) {
+                        let segments = [t[0] + t[1], t[2] + t[3] + t[4], t[5] + t[6]];
+                        for (all, t) in by_segment.iter_mut().zip(segments) {
                             all.push(t);
                         }
+                        by_part.push(t);
                     }
                     Err(e) => report.failures.push(format!("query {q}: robot time: {e}")),
                 }
@@ -467,6 +519,7 @@ pub fn run_bench_in(
         transfer: Stats::of(&by_segment[1]),
         retreat: Stats::of(&by_segment[2]),
     };
+    report.robot_time_by_part_s = PartTimes::of(&by_part);
     Ok((report, plans))
 }
 

@@ -82,6 +82,9 @@ pub struct PlannerConfig {
     pub cartesian_step: f64,
     /// Spacing of the waypoints a straight motion is first tried blended with (m).
     pub blend_spacing: f64,
+    /// How far the TCP may leave a straight motion's line where it runs through fewer of its
+    /// waypoints (m).
+    pub straight_tolerance: f64,
     /// Largest joint change per Cartesian step before a straight motion is refused (rad).
     pub max_joint_jump: f64,
     /// How far the cup may press into the grasped surface (m).
@@ -155,6 +158,7 @@ impl Default for PlannerConfig {
             place_clearance: p.place_clearance,
             cartesian_step: p.cartesian_step,
             blend_spacing: p.blend_spacing,
+            straight_tolerance: p.straight_tolerance,
             max_joint_jump: p.max_joint_jump,
             tip_clearance: p.tip_clearance,
             operator_tilt: p.operator_tilt,
@@ -237,6 +241,7 @@ impl PlannerConfig {
             place_clearance: self.place_clearance,
             cartesian_step: self.cartesian_step,
             blend_spacing: self.blend_spacing,
+            straight_tolerance: self.straight_tolerance,
             max_joint_jump: self.max_joint_jump,
             tip_clearance: self.tip_clearance,
             operator_tilt: self.operator_tilt,
@@ -311,6 +316,7 @@ impl PlannerConfig {
         non_negative("place_clearance", self.place_clearance)?;
         positive("cartesian_step", self.cartesian_step)?;
         positive("blend_spacing", self.blend_spacing)?;
+        positive("straight_tolerance", self.straight_tolerance)?;
         positive("max_joint_jump", self.max_joint_jump)?;
         non_negative("tip_clearance", self.tip_clearance)?;
         if !(0.0..=0.5).contains(&self.operator_tilt) {

@@ -62,6 +62,12 @@ pub struct PickParams {
     /// Spacing of the waypoints a straight motion is first tried blended with (m; at most
     /// every `cartesian_step`): dense waypoints make the generator crawl.
     pub blend_spacing: f64,
+    /// How far the TCP may leave a straight motion's line (the polyline through its
+    /// `cartesian_step` waypoints) where it runs blended through fewer of them, or straight
+    /// in joint space between them (m). The sparser a run, the faster and the less straight:
+    /// a run is tried as sparse as `blend_spacing` allows first, and denser where it leaves
+    /// the line by more.
+    pub straight_tolerance: f64,
     /// Largest single-joint change between two Cartesian steps (rad): more means the IK
     /// branch flipped or a singularity is near, and the straight motion is refused.
     pub max_joint_jump: f64,
@@ -158,7 +164,8 @@ impl Default for PickParams {
             above_drop: 0.3,
             place_clearance: 0.03,
             cartesian_step: 0.03,
-            blend_spacing: 0.15,
+            blend_spacing: 0.3,
+            straight_tolerance: 0.02,
             max_joint_jump: 0.2,
             tip_clearance: 0.01,
             operator_tilt: 0.0,
@@ -560,6 +567,57 @@ impl<A: StateValidity, B: StateValidity> StateValidity for Both<'_, A, B> {
     }
     fn motion_free(&self, a: &Joints, b: &Joints, max_step: f64) -> bool {
         self.0.motion_free(a, b, max_step) && self.1.motion_free(a, b, max_step)
+    }
+}
+
+/// A straight motion's check: `inner`, and the TCP within `tolerance` of `line` (the TCP
+/// positions of the motion's dense waypoints, from its start): a run through fewer of them
+/// may be blended or stopped at, where it stays as close to the line as the dense one.
+struct NearLine<'a> {
+    inner: &'a dyn StateValidity,
+    robot: &'a RobotCollider,
+    line: Vec<Vector3<f64>>,
+    tolerance: f64,
+}
+
+impl NearLine<'_> {
+    fn on_line(&self, q: &Joints) -> bool {
+        let p = self.robot.tcp(q).translation.vector;
+        let distance = |a: &Vector3<f64>, b: &Vector3<f64>| {
+            let ab = b - a;
+            let t = if ab.norm_squared() > 0.0 {
+                ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (a + ab * t - p).norm()
+        };
+        match self.line.as_slice() {
+            [] => true,
+            [only] => distance(only, only) <= self.tolerance,
+            line => line
+                .windows(2)
+                .any(|w| distance(&w[0], &w[1]) <= self.tolerance),
+        }
+    }
+}
+
+impl StateValidity for NearLine<'_> {
+    fn is_free(&self, q: &Joints) -> bool {
+        self.on_line(q) && self.inner.is_free(q)
+    }
+    fn motion_free(&self, a: &Joints, b: &Joints, max_step: f64) -> bool {
+        let on_line = Checked(|q: &Joints| self.on_line(q));
+        on_line.motion_free(a, b, max_step) && self.inner.motion_free(a, b, max_step)
+    }
+}
+
+/// A validity from a closure (sampled motions).
+struct Checked<F: Fn(&Joints) -> bool>(F);
+
+impl<F: Fn(&Joints) -> bool> StateValidity for Checked<F> {
+    fn is_free(&self, q: &Joints) -> bool {
+        (self.0)(q)
     }
 }
 
@@ -2277,10 +2335,36 @@ impl PickPlanner {
             if k == 2 || k == 5 {
                 push(&mut wps, k, seg, &from, true);
             }
+            // A straight motion (parts 1, 2, 4, 5) stays near its line however sparsely it
+            // is run.
+            let near_line = NearLine {
+                inner: validity,
+                robot: &self.robot,
+                line: std::iter::once(&from)
+                    .chain(run)
+                    .map(|q| self.robot.tcp(q).translation.vector)
+                    .collect(),
+                tolerance: p.straight_tolerance,
+            };
+            let validity: &dyn StateValidity = if matches!(k, 1 | 2 | 4 | 5) {
+                &near_line
+            } else {
+                validity
+            };
+            // A straight run that leaves its line is refused before its collision checks
+            // (the generator's motion alone, the TCP against the line: a sparse try that
+            // fails does so cheaply).
+            let on_line = Checked(|q: &Joints| near_line.on_line(q));
+            let anywhere = Checked(|_: &Joints| true);
+            let straight = matches!(k, 1 | 2 | 4 | 5);
             let free = |from: &Joints, wps: &[Joints]| {
-                p.execution
-                    .blend_free_braking(validity, braking[k], from, wps, step)
-                    .unwrap_or(false)
+                (!straight
+                    || p.execution
+                        .blend_free_braking(&on_line, &anywhere, from, wps, step)
+                        .unwrap_or(false))
+                    && p.execution
+                        .blend_free_braking(validity, braking[k], from, wps, step)
+                        .unwrap_or(false)
             };
             let stoppable = |from: &Joints, wps: &[Joints]| {
                 p.execution

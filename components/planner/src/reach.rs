@@ -21,7 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use serde::Serialize;
 
-use crate::bench::{Stats, grasp_on_face, radial_yaw, robot_time};
+use crate::bench::{PartTimes, Stats, grasp_on_face, radial_yaw, robot_time_by_part};
 use crate::pick::{CandidateFailure, PickPlanner};
 
 /// What the map covers.
@@ -103,6 +103,8 @@ pub struct ReachReport {
     pub legend: BTreeMap<char, String>,
     /// Robot time of the picks that were planned (as the sequencer runs them), s.
     pub robot_time_s: Stats,
+    /// The same by part of the pick: where its time goes, s.
+    pub robot_time_by_part_s: PartTimes,
     /// Planning time of the picks that were planned, s.
     pub planning_s: Stats,
 }
@@ -257,6 +259,7 @@ pub fn reach_map(planner: &mut PickPlanner, start: &Joints, options: &ReachOptio
         ..ReachReport::default()
     };
     let (mut robot, mut planning) = (Vec::new(), Vec::new());
+    let mut by_part: Vec<[f64; 7]> = Vec::new();
     // Spot centres along one axis: `n` evenly spaced between the walls, the outermost
     // footprint `wall_gap` from them.
     let spots = |n: usize, lo: f64, len: f64, foot: f64| -> Vec<f64> {
@@ -332,8 +335,9 @@ pub fn reach_map(planner: &mut PickPlanner, start: &Joints, options: &ReachOptio
                             layer.picked += 1;
                             row.push('#');
                             planning.push(plan.planning_s);
-                            if let Ok(t) = robot_time(planner, &plan) {
+                            if let Ok(t) = robot_time_by_part(planner, &plan) {
                                 robot.push(t.iter().sum());
+                                by_part.push(t);
                             }
                         }
                         Err(failure) => {
@@ -359,6 +363,7 @@ pub fn reach_map(planner: &mut PickPlanner, start: &Joints, options: &ReachOptio
     }
     planner.set_snapshot_boxes(&[]);
     report.robot_time_s = Stats::of(&robot);
+    report.robot_time_by_part_s = PartTimes::of(&by_part);
     report.planning_s = Stats::of(&planning);
     report
 }

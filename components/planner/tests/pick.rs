@@ -82,6 +82,7 @@ fn small_benchmark_solves_every_query_and_reports_its_fields() {
         "snapshot_boxes",
         "robot_time_s",
         "robot_time_by_segment_s",
+        "robot_time_by_part_s",
     ] {
         assert!(json.get(field).is_some(), "field {field} missing");
     }
@@ -95,6 +96,20 @@ fn small_benchmark_solves_every_query_and_reports_its_fields() {
     }
     let sum = t.approach.mean + t.transfer.mean + t.retreat.mean;
     assert!((report.robot_time_s.mean - sum).abs() < 1e-6);
+    // So are the seven parts; the lift and the transfer always move it.
+    let p = &report.robot_time_by_part_s;
+    let parts = [
+        p.approach,
+        p.straight_approach,
+        p.lift,
+        p.transfer,
+        p.place,
+        p.retreat_up,
+        p.back,
+    ];
+    let sum: f64 = parts.iter().map(|s| s.mean).sum();
+    assert!((report.robot_time_s.mean - sum).abs() < 1e-6, "{p:?}");
+    assert!(p.lift.median > 0.1 && p.transfer.median > 0.1, "{p:?}");
     assert_eq!(report.total, 5);
     assert_eq!(report.solved, report.total, "{:?}", report.failures);
     // Replayed against the true scene (true parcels, the true grasped parcel at the cup),
@@ -305,11 +320,33 @@ fn plans_are_collision_free_reach_the_grasp_and_place_over_the_drop_off() {
                 mode: kiste_motion_generator::follower::PathMode::Blend,
             })
             .unwrap();
+            // A straight part's run (the approach onto the face, the place, the retreat up:
+            // straight lines in Cartesian space) keeps its TCP within the tolerance of its
+            // line, however few of its waypoints it runs through.
+            let straight = matches!(plan.waypoint_parts[end], 1 | 4 | 5);
+            let (line_a, line_b) = (
+                robot.tcp(&wps[i].position).translation.vector,
+                robot.tcp(&wps[end].position).translation.vector,
+            );
+            let off_line = |q: &[f64; 6]| {
+                let p = robot.tcp(q).translation.vector;
+                let ab = line_b - line_a;
+                let t = ((p - line_a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                (line_a + ab * t - p).norm()
+            };
             // Heading for waypoint `first + h`, the robot is on the edge into it.
             let mut last = wps[i].position;
             let mut heading = first;
             loop {
                 let sp = *f.update();
+                if straight {
+                    let off = off_line(&sp.position);
+                    assert!(
+                        off <= planner.params().straight_tolerance + 1e-6,
+                        "straight run {first}..={end} ({:?}) leaves its line by {off} m",
+                        seg[end]
+                    );
+                }
                 let now = first + sp.progress.waypoint.min(run.len() - 1);
                 for h in [heading, now] {
                     let (w, q) = part(h.max(1) - 1);
