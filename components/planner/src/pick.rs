@@ -24,7 +24,7 @@ use kiste_interfaces::picking::{
     CollisionBox, GraspCandidate, GraspKind, PickSegment, PlanWaypoint, approach_distances,
 };
 use kiste_robot_model::{Joints, RobotModel};
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use rand_chacha::ChaCha8Rng;
 
 use crate::execution::ExecutionModel;
@@ -413,8 +413,12 @@ impl Rectangle {
     }
 
     /// The smallest-area rectangle around `points` over turns in half-degree steps (a
-    /// quarter turn covers every orientation of a rectangle).
-    fn smallest_around(points: &[[f64; 2]]) -> Self {
+    /// quarter turn covers every orientation of a rectangle) that lies within the
+    /// axis-aligned `bounds` (`lo`, `hi`). The points lie within the bounds, so the
+    /// unturned rectangle always does; a turned one around an irregular set can reach
+    /// beyond them (a parcel's flat top in a corner, turned 12°, reached 4 cm into the
+    /// container's wall, and its lift started in the wall).
+    fn smallest_around(points: &[[f64; 2]], bounds: ([f64; 2], [f64; 2])) -> Self {
         const STEPS: usize = 180;
         let mut best: Option<(f64, Rectangle)> = None;
         for i in 0..STEPS {
@@ -431,14 +435,22 @@ impl Rectangle {
             let area = (hi[0] - lo[0]) * (hi[1] - lo[1]);
             if best.is_none_or(|(a, _)| area < a - 1e-12) {
                 let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
-                best = Some((
-                    area,
-                    Rectangle {
-                        centre: [cos * c[0] - sin * c[1], sin * c[0] + cos * c[1]],
-                        angle,
-                        half: [(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0],
-                    },
-                ));
+                let r = Rectangle {
+                    centre: [cos * c[0] - sin * c[1], sin * c[0] + cos * c[1]],
+                    angle,
+                    half: [(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0],
+                };
+                let reach = [
+                    r.half[0] * cos + r.half[1] * sin,
+                    r.half[0] * sin + r.half[1] * cos,
+                ];
+                let within = (0..2).all(|k| {
+                    r.centre[k] - reach[k] >= bounds.0[k] - 1e-9
+                        && r.centre[k] + reach[k] <= bounds.1[k] + 1e-9
+                });
+                if within || i == 0 {
+                    best = Some((area, r));
+                }
             }
         }
         best.map(|(_, r)| r).unwrap_or(Rectangle {
@@ -543,6 +555,19 @@ impl Rectangle {
         }
         best.map(|(_, r)| r)
     }
+}
+
+/// The first item `preferred` accepts, else the first item: evaluates the items lazily and
+/// all of them only when none is preferred.
+fn first_preferred<T>(items: impl Iterator<Item = T>, preferred: impl Fn(&T) -> bool) -> Option<T> {
+    let mut first = None;
+    for item in items {
+        if preferred(&item) {
+            return Some(item);
+        }
+        first.get_or_insert(item);
+    }
+    first
 }
 
 /// Free only where every check is.
@@ -1324,10 +1349,24 @@ impl PickPlanner {
             })
             .map(|c| [c[0].clamp(lo[0], hi[0]), c[1].clamp(lo[1], hi[1])])
             .collect();
+        // The top lies within the footprint and inside the container.
+        let bounds = (
+            [lo[0].max(-ix), lo[1].max(-iy)],
+            [hi[0].min(ix), hi[1].min(iy)],
+        );
         let top = if corners.is_empty() {
             Rectangle::aligned(lo, hi)
         } else {
-            Rectangle::smallest_around(&corners)
+            let corners: Vec<[f64; 2]> = corners
+                .iter()
+                .map(|c| {
+                    [
+                        c[0].clamp(bounds.0[0], bounds.1[0].max(bounds.0[0])),
+                        c[1].clamp(bounds.0[1], bounds.1[1].max(bounds.0[1])),
+                    ]
+                })
+                .collect();
+            Rectangle::smallest_around(&corners, bounds)
         };
         let lift_h = p.lift_depth.min(height);
         // Loose neighbours reaching `push_margin` over its edge are pushed aside.
@@ -1431,18 +1470,54 @@ impl PickPlanner {
             (highest + pad + 0.005 - (g.z - height)).max(0.0)
         };
         // Against the walls (not pushed aside) the lift takes the parcel as far as it can
-        // reach below its flat top: a box lies within its top face's footprint grown by its
-        // depth times the sine of the face's tilt (a level face's box stands on its own
-        // footprint, one tilted 20° reaches a third of its depth further). At most the
-        // carried size. (Always the carried size, at least 30 cm around the grasp, refused
-        // every narrow parcel beside a wall.)
+        // reach below its flat top: a level face's box stands on its own footprint, one
+        // tilted 20° reaches a third of its depth further. (Always the carried size, at
+        // least 30 cm around the grasp, refused every narrow parcel beside a wall.)
+        // The body lies behind the face, along its inward normal: its far end is
+        // `height` along it, so the footprint is the top's swept that far away from the side
+        // the normal leans to, not grown on every side (grown on every side, the body of a
+        // parcel leaning away from a wall was in that wall before the lift began, and the
+        // last parcels of the soak's third container were never lifted).
+        // It lies in the container: the sweep ends where a corner of the top would leave its
+        // inside (the parcel is thinner there, or leans on the wall).
         let up = container.rotation.inverse() * (grasp.rotation * -Vector3::z());
-        let spread = height * (1.0 - up.z.clamp(-1.0, 1.0).powi(2)).sqrt();
-        let reach = [top.half[0] + spread, top.half[1] + spread];
+        let full = Vector2::new(-up.x, -up.y) * height;
+        let (sin, cos) = top.angle.sin_cos();
+        let room = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
+            .iter()
+            .map(|(sx, sy)| {
+                let (cx, cy) = (sx * top.half[0], sy * top.half[1]);
+                let corner = [
+                    top.centre[0] + cos * cx - sin * cy,
+                    top.centre[1] + sin * cx + cos * cy,
+                ];
+                // The fraction of the sweep this corner may go, on each axis.
+                let along = |c: f64, d: f64, limit: f64| {
+                    if d > 0.0 {
+                        ((limit - c) / d).max(0.0)
+                    } else if d < 0.0 {
+                        ((-limit - c) / d).max(0.0)
+                    } else {
+                        1.0
+                    }
+                };
+                along(corner[0], full.x, ix).min(along(corner[1], full.y, iy))
+            })
+            .fold(1.0_f64, f64::min);
+        let sweep = full * room;
+        let local = nalgebra::Rotation2::new(-top.angle) * sweep;
+        let reach = [
+            top.half[0] + local.x.abs() / 2.0,
+            top.half[1] + local.y.abs() / 2.0,
+        ];
         let wall_reach = (!corners.is_empty()).then(|| {
             let centre = container
                 * Isometry3::from_parts(
-                    Translation3::new(top.centre[0], top.centre[1], g.z - height / 2.0),
+                    Translation3::new(
+                        top.centre[0] + sweep.x / 2.0,
+                        top.centre[1] + sweep.y / 2.0,
+                        g.z - height / 2.0,
+                    ),
                     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), top.angle),
                 );
             HeldParcel {
@@ -1454,13 +1529,12 @@ impl PickPlanner {
                 )
             }
         });
-        let lift_static = match wall_reach {
-            Some(r) if 4.0 * reach[0] * reach[1] < carry.size.x * carry.size.y => r,
-            _ => HeldParcel {
-                inflate: -0.005,
-                ..carry
-            },
-        };
+        // (The top and its sweep are where the body is; the carried size around the grasp
+        // is a guess for the way over the walls, and by a wall it starts in the wall.)
+        let lift_static = wall_reach.unwrap_or(HeldParcel {
+            inflate: -0.005,
+            ..carry
+        });
         HeldEstimate {
             lift,
             lift_static,
@@ -2023,23 +2097,55 @@ impl PickPlanner {
             .iter()
             .flat_map(|&d| heights.iter().map(move |&h| (d, h)))
             .collect();
+        // Once lifted clear of its column, the column's boxes are obstacles again (they reach
+        // down to the container floor; what lies under the grasped parcel is still there) and
+        // the parcel is carried at its conservative size. If the lifted parcel is not clear
+        // yet at that size (a taller neighbour, a wall beside it), the size the lift took it
+        // at against the walls, then that with the column cleared, are kept: never the
+        // smaller flat top the lift takes among the neighbours (with it, a parcel flush
+        // against the back wall met that wall on the transfer).
+        let carry_options: Vec<_> = [
+            (est.carry, &self.world, false),
+            (est.lift_static, &self.world, false),
+            (est.lift_static, &cleared, true),
+        ]
+        .into_iter()
+        .map(|(h, w, c)| {
+            (
+                carrying_checker(&self.robot, w, h, p.padding),
+                carrying_checker(&self.robot, w, h, 0.0),
+                c,
+            )
+        })
+        .collect();
+        // Of the lift's heights, the first whose end the transfer can start from (carried,
+        // with the padding): the highest may bend the wrist until the lance nears the
+        // forearm (a parcel tilted 29° by the front wall, lifted clear of the rim, was
+        // refused so though the lower end was clear).
+        let carried_free = |line: &Vec<Joints>| {
+            line.last()
+                .is_some_and(|q| carry_options.iter().any(|(c, _, _)| c.is_free(q)))
+        };
         let lift_away = lifting_away_checks.as_ref().and_then(|(offset, validity)| {
             let out = Translation3::from(*offset) * grasp;
             let line = self.straight(&q_grasp, &grasp, &out, validity)?;
             let q_out = *line.last()?;
-            heights.iter().find_map(|&height| {
-                let lifted = Translation3::new(0.0, 0.0, height - offset.z) * out;
-                let mut line = line.clone();
-                line.extend(self.straight(&q_out, &out, &lifted, validity)?);
-                Some(line)
-            })
+            first_preferred(
+                heights.iter().filter_map(|&height| {
+                    let lifted = Translation3::new(0.0, 0.0, height - offset.z) * out;
+                    let mut line = line.clone();
+                    line.extend(self.straight(&q_out, &out, &lifted, validity)?);
+                    Some(line)
+                }),
+                carried_free,
+            )
         });
         // Beside a wall only the way away from it: straight up, the parcel as reaching the
         // wall starts in it.
         let lift_line = if lifting_away_checks.is_some() {
             lift_away.map(|line| (line, false))
         } else {
-            tries.into_iter().find_map(|(d, height)| {
+            let lines = tries.into_iter().filter_map(|(d, height)| {
                 let out = grasp * Translation3::new(0.0, 0.0, -d);
                 let rise = (height - (out.translation.z - grasp.translation.z)).max(0.0);
                 let lifted = Translation3::new(0.0, 0.0, rise) * out;
@@ -2052,7 +2158,8 @@ impl PickPlanner {
                 let q_out = line.last().copied().unwrap_or(q_grasp);
                 line.extend(self.straight(&q_out, &out, &lifted, &lifting)?);
                 Some((line, d > 0.0))
-            })
+            });
+            first_preferred(lines, |(line, _)| carried_free(line))
         };
         let Some((lift_line, lifted_out)) = lift_line else {
             if debug {
@@ -2076,38 +2183,21 @@ impl PickPlanner {
         };
         let q_lifted = *lift_line.last().expect("at least one step");
 
-        // Once lifted clear of its column, the column's boxes are obstacles again (they reach
-        // down to the container floor; what lies under the grasped parcel is still there) and
-        // the parcel is carried at its conservative size. If the lifted parcel is not clear
-        // yet at that size (a taller neighbour, a wall beside it), the size the lift took it
-        // at against the walls, then that with the column cleared, are kept: never the
-        // smaller flat top the lift takes among the neighbours (with it, a parcel flush
-        // against the back wall met that wall on the transfer).
-        let (carrying, placing, transfer_cleared) = [
-            (est.carry, &self.world, false),
-            (est.lift_static, &self.world, false),
-            (est.lift_static, &cleared, true),
-        ]
-        .into_iter()
-        .map(|(h, w, c)| {
-            (
-                carrying_checker(&self.robot, w, h, p.padding),
-                carrying_checker(&self.robot, w, h, 0.0),
-                c,
-            )
-        })
-        .find(|(c, _, _)| c.is_free(&q_lifted))
-        .ok_or_else(|| {
-            if debug {
-                let c = carrying_checker(&self.robot, &cleared, est.lift_static, p.padding);
-                tracing::debug!(
-                    candidate = c_id,
-                    "lifted not free: {}",
-                    self.explain_at(&q_lifted, &c, &own)
-                );
-            }
-            CandidateFailure::NoLift
-        })?;
+        // The first carrying option the lifted parcel is clear at (above).
+        let (carrying, placing, transfer_cleared) = carry_options
+            .into_iter()
+            .find(|(c, _, _)| c.is_free(&q_lifted))
+            .ok_or_else(|| {
+                if debug {
+                    let c = carrying_checker(&self.robot, &cleared, est.lift_static, p.padding);
+                    tracing::debug!(
+                        candidate = c_id,
+                        "lifted not free: {}",
+                        self.explain_at(&q_lifted, &c, &own)
+                    );
+                }
+                CandidateFailure::NoLift
+            })?;
         let carried = placing.query.held.expect("set above");
 
         // 4. Place pose over the drop-off: the grasp orientation turned about world z by the
@@ -2477,7 +2567,14 @@ impl PickPlanner {
 
 #[cfg(test)]
 mod tests {
-    use super::{Rectangle, blended_pieces, run_pieces, safe_stops, thinned};
+    use super::{Rectangle, blended_pieces, first_preferred, run_pieces, safe_stops, thinned};
+
+    #[test]
+    fn the_first_preferred_item_else_the_first() {
+        assert_eq!(first_preferred([1, 2, 3].into_iter(), |x| *x > 1), Some(2));
+        assert_eq!(first_preferred([1, 2, 3].into_iter(), |x| *x > 5), Some(1));
+        assert_eq!(first_preferred(std::iter::empty::<i32>(), |_| true), None);
+    }
 
     #[test]
     fn the_smallest_rectangle_around_a_turned_one_is_that_one() {
@@ -2492,12 +2589,47 @@ mod tests {
                 ]
             })
             .collect();
-        let r = Rectangle::smallest_around(&corners);
+        let anywhere = ([-1.0; 2], [1.0; 2]);
+        let r = Rectangle::smallest_around(&corners, anywhere);
         assert!((r.angle - 0.3).abs() < 0.01, "{r:?}");
         assert!((r.centre[0] - 0.1).abs() < 1e-9 && (r.centre[1] + 0.2).abs() < 1e-9);
         assert!((r.half[0] - 0.15).abs() < 1e-3 && (r.half[1] - 0.1).abs() < 1e-3);
-        let aligned = Rectangle::smallest_around(&[[0.0, 0.0], [0.3, 0.0], [0.0, 0.2], [0.3, 0.2]]);
+        let aligned =
+            Rectangle::smallest_around(&[[0.0, 0.0], [0.3, 0.0], [0.0, 0.2], [0.3, 0.2]], anywhere);
         assert!((aligned.half[0] - 0.15).abs() < 1e-9 && aligned.angle == 0.0);
+    }
+
+    #[test]
+    fn the_smallest_rectangle_stays_within_its_bounds() {
+        // The turned rectangle's corners cut off by a wall at x = 0.2 (a parcel's top in the
+        // container's corner): the smallest rectangle around the cut corners, turned, reaches
+        // beyond the wall; the one returned does not, and still holds every point.
+        let (sin, cos) = 0.3f64.sin_cos();
+        let wall = 0.2;
+        let points: Vec<[f64; 2]> = [[-0.15, -0.1], [0.15, -0.1], [-0.15, 0.1], [0.15, 0.1]]
+            .iter()
+            .map(|c| {
+                [
+                    (0.1 + cos * c[0] - sin * c[1]).min(wall),
+                    -0.2 + sin * c[0] + cos * c[1],
+                ]
+            })
+            .collect();
+        let reach_x = |r: &Rectangle| {
+            let (sin, cos) = r.angle.sin_cos();
+            r.centre[0] + r.half[0] * cos + r.half[1] * sin
+        };
+        let unbounded = Rectangle::smallest_around(&points, ([-1.0; 2], [1.0; 2]));
+        assert!(reach_x(&unbounded) > wall + 0.01, "{unbounded:?}");
+        let r = Rectangle::smallest_around(&points, ([-1.0; 2], [wall, 1.0]));
+        assert!(reach_x(&r) <= wall + 1e-9, "{r:?}");
+        for p in &points {
+            let u = r.local(*p);
+            assert!(
+                u[0].abs() <= r.half[0] + 1e-9 && u[1].abs() <= r.half[1] + 1e-9,
+                "{p:?} outside {r:?}"
+            );
+        }
     }
 
     #[test]

@@ -686,18 +686,23 @@ fn a_parcel_beside_a_wall_is_lifted_at_its_body_and_a_low_one_over_the_rim() {
         "the carried parcel ends short of its top's wall side: {:?}",
         plan.held
     );
-    // Tilted 35°, rising towards the wall, the box under the face may reach into the wall's
-    // side as far as the snapshot can tell: refused.
-    let refused = plan_tilted(0.6, 0.45, 0.51)
-        .0
-        .expect_err("a steep parcel may reach under the wall");
+    // Tilted 35°, rising towards the wall, the box under the face would reach into the wall
+    // (its depth times the sine of the tilt beyond the top's edge by it). It lies in the
+    // container, so it reaches the wall at most: moved off the wall first, then lifted.
+    let (plan, grasp, container, planner) = plan_tilted(0.6, 0.45, 0.51);
+    let plan = plan.unwrap_or_else(|f| panic!("the steep parcel lifts: {:?}", f.reasons));
+    let g = container.inverse() * Point3::from(grasp.translation.vector);
+    let robot = planner.robot();
+    let early: Vec<Point3<f64>> = plan
+        .waypoints
+        .iter()
+        .filter(|w| w.segment == kiste_interfaces::picking::PickSegment::Transfer as u32)
+        .map(|w| container.inverse() * Point3::from(robot.tcp(&w.position).translation.vector))
+        .take_while(|t| t.z < g.z + 0.3)
+        .collect();
     assert!(
-        refused
-            .reasons
-            .iter()
-            .all(|(_, r)| *r == kiste_planner::CandidateFailure::NoLift),
-        "{:?}",
-        refused.reasons
+        early.iter().any(|t| t.x < g.x - 0.01),
+        "off the wall before it rises: {early:?}"
     );
     // In the middle, 13 cm above the container floor, the parcel is no deeper than that: the
     // lift ends with
@@ -806,13 +811,14 @@ fn a_parcel_seen_within_the_wall_clearance_is_moved_off_the_wall_before_it_is_li
     // level top...
     let (lift, x) = tilted_at(0.55, 10, 0.15, 0.0, clearance.clone());
     assert!(lift.iter().all(|t| (t.x - x).abs() < 1e-3), "{lift:?}");
-    // ... but tilted by 14° (rising towards the wall), the body under it may reach the wall
-    // (the parcel leaning against it), though the carried size (30 cm around the grasp)
-    // does not: off the wall first, by the clearance and 1 cm.
+    // ... but tilted by 14° (rising towards the wall), the body under it may reach the wall,
+    // though the carried size (30 cm around the grasp) does not: off the wall first, by the
+    // clearance less the gap of the body (cut to the container's inside: 5 mm, less the
+    // estimate's 5 mm tolerance) and 1 cm.
     let (lift, x) = tilted_at(0.55, 10, 0.15, 0.25, clearance);
     let off = x - lift.last().unwrap().x;
     assert!(
-        off > 0.025 + 0.01 - 1e-3,
+        off > 0.025 - 0.01 + 0.01 - 1e-3,
         "moved {off:.4} m off the wall: {lift:?}"
     );
     // Without a clearance the parcel 1 cm from the wall goes straight up too.
