@@ -24,7 +24,7 @@ use kiste_interfaces::picking::{
     CollisionBox, GraspCandidate, GraspKind, PickSegment, PlanWaypoint, approach_distances,
 };
 use kiste_robot_model::{Joints, RobotModel};
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 
 use crate::execution::ExecutionModel;
@@ -1472,65 +1472,50 @@ impl PickPlanner {
         // Against the walls (not pushed aside) the lift takes the parcel as far as it can
         // reach below its flat top: a level face's box stands on its own footprint, one
         // tilted 20° reaches a third of its depth further. (Always the carried size, at
-        // least 30 cm around the grasp, refused every narrow parcel beside a wall.)
-        // The body lies behind the face, along its inward normal: its far end is
-        // `height` along it, so the footprint is the top's swept that far away from the side
-        // the normal leans to, not grown on every side (grown on every side, the body of a
-        // parcel leaning away from a wall was in that wall before the lift began, and the
-        // last parcels of the soak's third container were never lifted).
-        // It lies in the container: the sweep ends where a corner of the top would leave its
-        // inside (the parcel is thinner there, or leans on the wall).
+        // least 30 cm around the grasp, refused every narrow parcel beside a wall.) On every
+        // side, not only along the face's inward normal where the body lies: the top seen
+        // may end short of the true one (the collision model drops the points within the
+        // wall clearance, a camera sees a tilted top in few pixels), and swept along the
+        // normal only, a parcel lying 2 cm from the left wall was lifted straight up and met
+        // it (the PMD cell, session 14).
+        // It lies in the container: grown into a wall, the body of a parcel leaning on that
+        // wall started every lift in it, and the last parcels of the soak's third container
+        // were never lifted. The grown top is cut to the container's inside.
         let up = container.rotation.inverse() * (grasp.rotation * -Vector3::z());
-        let full = Vector2::new(-up.x, -up.y) * height;
-        let (sin, cos) = top.angle.sin_cos();
-        let room = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
-            .iter()
-            .map(|(sx, sy)| {
-                let (cx, cy) = (sx * top.half[0], sy * top.half[1]);
-                let corner = [
-                    top.centre[0] + cos * cx - sin * cy,
-                    top.centre[1] + sin * cx + cos * cy,
-                ];
-                // The fraction of the sweep this corner may go, on each axis.
-                let along = |c: f64, d: f64, limit: f64| {
-                    if d > 0.0 {
-                        ((limit - c) / d).max(0.0)
-                    } else if d < 0.0 {
-                        ((-limit - c) / d).max(0.0)
-                    } else {
-                        1.0
-                    }
-                };
-                along(corner[0], full.x, ix).min(along(corner[1], full.y, iy))
-            })
-            .fold(1.0_f64, f64::min);
-        let sweep = full * room;
-        let local = nalgebra::Rotation2::new(-top.angle) * sweep;
-        let reach = [
-            top.half[0] + local.x.abs() / 2.0,
-            top.half[1] + local.y.abs() / 2.0,
-        ];
+        let spread = height * (1.0 - up.z.clamp(-1.0, 1.0).powi(2)).sqrt();
+        let body = {
+            let (sin, cos) = top.angle.sin_cos();
+            let half = [top.half[0] + spread, top.half[1] + spread];
+            let inside = ([-ix, -iy], [ix, iy]);
+            let corners: Vec<[f64; 2]> = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
+                .iter()
+                .map(|(sx, sy)| {
+                    let (cx, cy) = (sx * half[0], sy * half[1]);
+                    [
+                        (top.centre[0] + cos * cx - sin * cy).clamp(-ix, ix),
+                        (top.centre[1] + sin * cx + cos * cy).clamp(-iy, iy),
+                    ]
+                })
+                .collect();
+            Rectangle::smallest_around(&corners, inside)
+        };
         let wall_reach = (!corners.is_empty()).then(|| {
             let centre = container
                 * Isometry3::from_parts(
-                    Translation3::new(
-                        top.centre[0] + sweep.x / 2.0,
-                        top.centre[1] + sweep.y / 2.0,
-                        g.z - height / 2.0,
-                    ),
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), top.angle),
+                    Translation3::new(body.centre[0], body.centre[1], g.z - height / 2.0),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), body.angle),
                 );
             HeldParcel {
                 inflate: -0.005,
                 ..HeldParcel::from_poses(
                     grasp,
                     &centre,
-                    Vector3::new(2.0 * reach[0], 2.0 * reach[1], height),
+                    Vector3::new(2.0 * body.half[0], 2.0 * body.half[1], height),
                 )
             }
         });
-        // (The top and its sweep are where the body is; the carried size around the grasp
-        // is a guess for the way over the walls, and by a wall it starts in the wall.)
+        // (The grown top is where the body may be; the carried size around the grasp is a
+        // guess for the way over the walls, and by a wall it starts in the wall.)
         let lift_static = wall_reach.unwrap_or(HeldParcel {
             inflate: -0.005,
             ..carry
