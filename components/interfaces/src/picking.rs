@@ -545,7 +545,8 @@ pub struct HelpRequest {
     pub request_id: u64,
     /// The last [`PickFailure`] as `u32`.
     pub reason: u32,
-    /// Failures in a row that led to the request.
+    /// Failures in a row that led to the request; 0 with `reason` `NoGrasp`: the container
+    /// looks empty to the sensors (is anything left that they miss?).
     pub failures: u32,
     /// `cloud_sequence` of the newest scan, for the operator's view.
     pub cloud_sequence: u64,

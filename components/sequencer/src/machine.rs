@@ -11,6 +11,8 @@
 //! with `scan_sweep`: a frame at the scan pose, then ─▶ ToScanPose (next sweep pose) ─settled─▶
 //!   a frame there …, Scanning after the last (the plan starts where the sweep ended)
 //! EmptyContainer ─▶ Done          no grasp / no path / timeout ─▶ new scan
+//! EmptyContainer without end_on_empty ─▶ Idle (help asked once) ─operator grasp─▶ new scan,
+//!   still empty ─▶ Planning …; else rescan every empty_rescan_period
 //! no vacuum at the grasp ─▶ back out (Retreating) ─▶ plan the next candidate
 //! vacuum lost while carrying ─▶ finish the transfer, release, retreat ─▶ new scan
 //! max_failures in a row ─▶ WaitingForOperator (help) ─operator grasp─▶ Planning …
@@ -175,8 +177,12 @@ enum Phase {
         help: HelpRequest,
         since_ns: u64,
     },
+    /// The container looked empty (refill mode): rescan at `until_ns`; `help` is the
+    /// request of this empty spell that asked the operator whether anything is left (a
+    /// parcel in a sensor's shadow).
     EmptyWait {
         until_ns: u64,
+        help: HelpRequest,
     },
     Done,
     Failed,
@@ -333,6 +339,14 @@ fn secs(from_ns: u64, to_ns: u64) -> f64 {
     to_ns.saturating_sub(from_ns) as f64 * 1e-9
 }
 
+/// Whether every coordinate of `g`'s pose is finite (an operator's grasp comes from outside).
+fn finite_pose(g: &GraspCandidate) -> bool {
+    let p = &g.pose;
+    [p.x, p.y, p.z, p.qx, p.qy, p.qz, p.qw]
+        .iter()
+        .all(|v| v.is_finite())
+}
+
 /// The unloading cycle (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct Sequencer {
@@ -353,6 +367,12 @@ pub struct Sequencer {
     scan_ranked: Option<GraspListHeader>,
     plan: Option<(PickPlanHeader, Vec<PlanWaypoint>)>,
     operator: Option<GraspCandidate>,
+    /// The request that asked the operator about the empty-looking container, until a scan
+    /// sees something or the operator points (asked once per empty spell, not at every
+    /// rescan; an answer to it is taken during the whole spell).
+    empty_help: Option<HelpRequest>,
+    /// The operator's answer to `empty_help`, planned once a fresh scan still looks empty.
+    empty_answer: Option<(HelpRequest, GraspCandidate)>,
     segments: Segments,
     /// The speed scale of the plan being executed (its header's).
     plan_speed_scale: f64,
@@ -394,6 +414,8 @@ impl Sequencer {
             scan_ranked: None,
             plan: None,
             operator: None,
+            empty_help: None,
+            empty_answer: None,
             segments: Segments::default(),
             plan_speed_scale: 1.0,
             plan_request: 0,
@@ -692,17 +714,24 @@ impl Sequencer {
         self.go_scan(now);
     }
 
-    fn ask_for_help(&mut self, now: u64) {
+    /// Sends a help request for `reason` after `failures` failures in a row (the caller
+    /// reports it as an event once in its new phase).
+    fn send_help(&mut self, reason: PickFailure, failures: u32, now: u64) -> HelpRequest {
         let help = HelpRequest {
             stamp_ns: now,
             request_id: self.id(),
-            reason: self.last_failure as u32,
-            failures: self.counters.failures_in_row,
+            reason: reason as u32,
+            failures,
             cloud_sequence: self.scan_list.map_or(0, |l| l.cloud_sequence),
         };
         self.counters.help_requests += 1;
         self.out.help = Some(help);
         self.operator = None;
+        help
+    }
+
+    fn ask_for_help(&mut self, now: u64) {
+        let help = self.send_help(self.last_failure, self.counters.failures_in_row, now);
         self.set_phase(
             Phase::WaitingForOperator {
                 help,
@@ -711,6 +740,23 @@ impl Sequencer {
             now,
         );
         self.event(SequencerEventKind::HelpRequested, self.last_failure, now);
+    }
+
+    /// Starts the operator's attempt on `g` (answering `help`); a non-finite pose is
+    /// ignored. Whether an attempt started.
+    fn take_operator_grasp(&mut self, help: &HelpRequest, g: GraspCandidate, now: u64) -> bool {
+        if !finite_pose(&g) {
+            tracing::warn!("operator grasp with a non-finite pose ignored");
+            return false;
+        }
+        tracing::info!(help = help.request_id, "operator grasp received");
+        self.empty_help = None;
+        self.new_attempt(now, true, 0);
+        if let Some(a) = &mut self.attempt {
+            a.grasp = g;
+        }
+        self.request_plan(now, Some(g));
+        true
     }
 
     fn job_done(&mut self, now: u64) {
@@ -755,7 +801,9 @@ impl Sequencer {
         }
         if let Some(op) = inputs.operator {
             match &self.phase {
-                Phase::WaitingForOperator { help, .. } if op.written_ns >= help.stamp_ns => {
+                Phase::WaitingForOperator { help, .. } | Phase::EmptyWait { help, .. }
+                    if op.written_ns >= help.stamp_ns =>
+                {
                     self.operator = Some(*op.grasp);
                 }
                 _ => {
@@ -976,29 +1024,29 @@ impl Sequencer {
             }
             Phase::WaitingForOperator { help, since_ns } => {
                 if let Some(g) = self.operator.take() {
-                    let finite = [
-                        g.pose.x, g.pose.y, g.pose.z, g.pose.qx, g.pose.qy, g.pose.qz, g.pose.qw,
-                    ]
-                    .iter()
-                    .all(|v| v.is_finite());
-                    if finite {
-                        tracing::info!(help = help.request_id, "operator grasp received");
-                        self.new_attempt(now, true, 0);
-                        if let Some(a) = &mut self.attempt {
-                            a.grasp = g;
-                        }
-                        self.request_plan(now, Some(g));
-                    } else {
-                        tracing::warn!("operator grasp with a non-finite pose ignored");
-                    }
+                    self.take_operator_grasp(&help, g, now);
                 } else if let Some(t) = self.config.timeouts.operator
                     && now.saturating_sub(since_ns) > cfg_ns(t)
                 {
                     self.ask_for_help(now);
                 }
             }
-            Phase::EmptyWait { until_ns } => {
-                if now >= until_ns {
+            Phase::EmptyWait { until_ns, help } => {
+                // An answer is planned against a fresh scan, not the one that looked empty
+                // (a refill may have come in meanwhile: then the new contents are unloaded
+                // as usual and the answer is dropped).
+                let answered = match self.operator.take() {
+                    Some(g) if finite_pose(&g) => {
+                        self.empty_answer = Some((help, g));
+                        true
+                    }
+                    Some(_) => {
+                        tracing::warn!("operator grasp with a non-finite pose ignored");
+                        false
+                    }
+                    None => false,
+                };
+                if answered || now >= until_ns {
                     self.go_scan(now);
                 }
             }
@@ -1007,17 +1055,39 @@ impl Sequencer {
     }
 
     fn on_vision(&mut self, list: GraspListHeader, now: u64) {
-        match VisionStatus::from_u32(list.status) {
+        let status = VisionStatus::from_u32(list.status);
+        if status != Some(VisionStatus::EmptyContainer) {
+            self.empty_help = None;
+            self.empty_answer = None;
+        }
+        match status {
             Some(VisionStatus::EmptyContainer) => {
                 // Not a failed pick: the attempt never started.
                 self.attempt = None;
                 self.counters.attempts -= 1;
-                if self.config.end_on_empty {
+                if let Some((help, g)) = self.empty_answer.take() {
+                    // Still looks empty: the operator's grasp, with this scan.
+                    self.take_operator_grasp(&help, g, now);
+                } else if self.config.end_on_empty {
                     self.job_done(now);
                 } else {
                     self.event(SequencerEventKind::JobDone, PickFailure::None, now);
                     let until_ns = now + (self.config.empty_rescan_period * 1e9) as u64;
-                    self.set_phase(Phase::EmptyWait { until_ns }, now);
+                    // The sensors may miss a parcel (in a wall's shadow, a laser sees none
+                    // of it, and the soak of session 14 waited by such a container for
+                    // half an hour, the scene never refilling it): the operator, who sees
+                    // into the container, is asked once while it looks empty — `NoGrasp`
+                    // with no failures in a row — and may point at what is left.
+                    let asked = self.empty_help.is_none();
+                    let help = match self.empty_help {
+                        Some(help) => help,
+                        None => self.send_help(PickFailure::NoGrasp, 0, now),
+                    };
+                    self.empty_help = Some(help);
+                    self.set_phase(Phase::EmptyWait { until_ns, help }, now);
+                    if asked {
+                        self.event(SequencerEventKind::HelpRequested, PickFailure::NoGrasp, now);
+                    }
                 }
             }
             Some(VisionStatus::Ok) if list.candidates > 0 => {

@@ -184,6 +184,18 @@ impl Cell {
         list
     }
 
+    /// The operator points at `grasp` (written now).
+    fn point_at(&mut self, grasp: &GraspCandidate) {
+        let written_ns = self.now;
+        self.step_with(
+            MS,
+            Inputs {
+                operator: Some(OperatorGrasp { grasp, written_ns }),
+                ..Inputs::default()
+            },
+        );
+    }
+
     /// The strategy answers `vision` with `candidates` ranked ones.
     fn ranked(&mut self, vision: &GraspListHeader, candidates: u32) {
         let ranked = GraspListHeader {
@@ -629,8 +641,11 @@ fn empty_container_ends_the_job() {
     c.step(60 * S);
     assert_eq!(c.events.len(), n);
     assert_eq!(c.scans.len(), 1);
+    // (Without end_on_empty: the next test.)
+}
 
-    // Without end_on_empty it looks again after the rescan period.
+#[test]
+fn an_empty_looking_container_asks_the_operator_once_and_plans_a_grasp_pointed_at() {
     let mut c = Cell::new(SequencerConfig {
         end_on_empty: false,
         empty_rescan_period: 5.0,
@@ -639,11 +654,56 @@ fn empty_container_ends_the_job() {
     c.reach_scan();
     c.vision(VisionStatus::EmptyContainer, 0);
     assert_eq!(c.seq.state(), SequencerState::Idle);
+    // Asked whether anything is left: no grasp, no failure in a row.
+    assert_eq!(c.help.len(), 1);
+    let help = c.help[0];
+    assert_eq!(
+        (help.reason, help.failures),
+        (PickFailure::NoGrasp as u32, 0)
+    );
+    // Unanswered, it looks again after the rescan period; still empty, it does not ask
+    // again.
     c.step(4 * S);
     assert_eq!(c.scans.len(), 1);
-    c.step(2 * S);
+    c.step(S);
     c.step(400 * MS);
     assert_eq!(c.scans.len(), 2);
+    c.vision(VisionStatus::EmptyContainer, 0);
+    assert_eq!(c.seq.state(), SequencerState::Idle);
+    assert_eq!(c.help.len(), 1);
+    // The operator points at a parcel in the sensor's shadow: a fresh scan at once, before
+    // the period is up, and as that one still looks empty, the operator's grasp is planned.
+    let mut grasp = GraspCandidate {
+        id: 778,
+        ..GraspCandidate::default()
+    };
+    grasp.pose.x = 1.45;
+    let requests = c.requests.len();
+    c.point_at(&grasp);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 3);
+    assert_eq!(c.requests.len(), requests);
+    c.vision(VisionStatus::EmptyContainer, 0);
+    assert_eq!(c.seq.state(), SequencerState::Planning);
+    assert_eq!(c.requests.len(), requests + 1);
+    let r = *c.requests.last().unwrap();
+    assert_eq!((r.grasp_given, r.grasp), (1, grasp));
+    // Refused: the next scan that looks empty asks again (an attempt came in between).
+    c.plan(PlanStatus::NoPath, 0, &[]);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 4);
+    c.vision(VisionStatus::EmptyContainer, 0);
+    assert_eq!(c.help.len(), 2);
+    assert!(c.help[1].request_id > help.request_id);
+    // Answered, but the fresh scan sees a refilled container: the answer is dropped and
+    // the new contents go the automatic way.
+    c.point_at(&grasp);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 5);
+    let v = c.vision(VisionStatus::Ok, 4);
+    c.ranked(&v, 2);
+    let r = *c.requests.last().unwrap();
+    assert_eq!(r.grasp_given, 0, "{r:?}");
 }
 
 #[test]
