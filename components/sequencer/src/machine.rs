@@ -177,12 +177,10 @@ enum Phase {
         help: HelpRequest,
         since_ns: u64,
     },
-    /// The container looked empty (refill mode): rescan at `until_ns`; `help` is the
-    /// request of this empty spell that asked the operator whether anything is left (a
-    /// parcel in a sensor's shadow).
+    /// The container looked empty (refill mode): rescan at `until_ns`; the operator was
+    /// asked whether anything is left (`Sequencer::empty_help`).
     EmptyWait {
         until_ns: u64,
-        help: HelpRequest,
     },
     Done,
     Failed,
@@ -742,13 +740,8 @@ impl Sequencer {
         self.event(SequencerEventKind::HelpRequested, self.last_failure, now);
     }
 
-    /// Starts the operator's attempt on `g` (answering `help`); a non-finite pose is
-    /// ignored. Whether an attempt started.
-    fn take_operator_grasp(&mut self, help: &HelpRequest, g: GraspCandidate, now: u64) -> bool {
-        if !finite_pose(&g) {
-            tracing::warn!("operator grasp with a non-finite pose ignored");
-            return false;
-        }
+    /// Starts the operator's attempt on `g` (answering `help`; its pose checked finite).
+    fn take_operator_grasp(&mut self, help: &HelpRequest, g: GraspCandidate, now: u64) {
         tracing::info!(help = help.request_id, "operator grasp received");
         self.empty_help = None;
         self.new_attempt(now, true, 0);
@@ -756,7 +749,6 @@ impl Sequencer {
             a.grasp = g;
         }
         self.request_plan(now, Some(g));
-        true
     }
 
     fn job_done(&mut self, now: u64) {
@@ -801,8 +793,13 @@ impl Sequencer {
         }
         if let Some(op) = inputs.operator {
             match &self.phase {
-                Phase::WaitingForOperator { help, .. } | Phase::EmptyWait { help, .. }
-                    if op.written_ns >= help.stamp_ns =>
+                Phase::WaitingForOperator { help, .. } if op.written_ns >= help.stamp_ns => {
+                    self.operator = Some(*op.grasp);
+                }
+                Phase::EmptyWait { .. }
+                    if self
+                        .empty_help
+                        .is_some_and(|help| op.written_ns >= help.stamp_ns) =>
                 {
                     self.operator = Some(*op.grasp);
                 }
@@ -1024,27 +1021,31 @@ impl Sequencer {
             }
             Phase::WaitingForOperator { help, since_ns } => {
                 if let Some(g) = self.operator.take() {
-                    self.take_operator_grasp(&help, g, now);
+                    if finite_pose(&g) {
+                        self.take_operator_grasp(&help, g, now);
+                    } else {
+                        tracing::warn!("operator grasp with a non-finite pose ignored");
+                    }
                 } else if let Some(t) = self.config.timeouts.operator
                     && now.saturating_sub(since_ns) > cfg_ns(t)
                 {
                     self.ask_for_help(now);
                 }
             }
-            Phase::EmptyWait { until_ns, help } => {
+            Phase::EmptyWait { until_ns } => {
                 // An answer is planned against a fresh scan, not the one that looked empty
                 // (a refill may have come in meanwhile: then the new contents are unloaded
                 // as usual and the answer is dropped).
-                let answered = match self.operator.take() {
-                    Some(g) if finite_pose(&g) => {
+                let answered = match (self.operator.take(), self.empty_help) {
+                    (Some(g), Some(help)) if finite_pose(&g) => {
                         self.empty_answer = Some((help, g));
                         true
                     }
-                    Some(_) => {
+                    (Some(_), _) => {
                         tracing::warn!("operator grasp with a non-finite pose ignored");
                         false
                     }
-                    None => false,
+                    (None, _) => false,
                 };
                 if answered || now >= until_ns {
                     self.go_scan(now);
@@ -1079,12 +1080,10 @@ impl Sequencer {
                     // into the container, is asked once while it looks empty — `NoGrasp`
                     // with no failures in a row — and may point at what is left.
                     let asked = self.empty_help.is_none();
-                    let help = match self.empty_help {
-                        Some(help) => help,
-                        None => self.send_help(PickFailure::NoGrasp, 0, now),
-                    };
-                    self.empty_help = Some(help);
-                    self.set_phase(Phase::EmptyWait { until_ns, help }, now);
+                    if asked {
+                        self.empty_help = Some(self.send_help(PickFailure::NoGrasp, 0, now));
+                    }
+                    self.set_phase(Phase::EmptyWait { until_ns }, now);
                     if asked {
                         self.event(SequencerEventKind::HelpRequested, PickFailure::NoGrasp, now);
                     }
