@@ -559,6 +559,33 @@ impl Rectangle {
 
 /// The first item `preferred` accepts, else the first item: evaluates the items lazily and
 /// all of them only when none is preferred.
+/// Grows a region of `boxes` from `stack` (its members, flagged in `member`) over every box
+/// that touches a member within 2 mm (x and y) and is `accepted`; returns the boxes added, in
+/// the order found, and flags them.
+fn flood_fill(
+    boxes: &[CollisionBox],
+    member: &mut [bool],
+    mut stack: Vec<usize>,
+    accepted: impl Fn(&CollisionBox) -> bool,
+) -> Vec<usize> {
+    let mut added = Vec::new();
+    while let Some(k) = stack.pop() {
+        let a = boxes[k];
+        for (j, b) in boxes.iter().enumerate() {
+            let touch = b.min[0] <= a.max[0] + 2e-3
+                && b.max[0] >= a.min[0] - 2e-3
+                && b.min[1] <= a.max[1] + 2e-3
+                && b.max[1] >= a.min[1] - 2e-3;
+            if !member[j] && touch && accepted(b) {
+                member[j] = true;
+                added.push(j);
+                stack.push(j);
+            }
+        }
+    }
+    added
+}
+
 fn first_preferred<T>(items: impl Iterator<Item = T>, preferred: impl Fn(&T) -> bool) -> Option<T> {
     let mut first = None;
     for item in items {
@@ -1235,36 +1262,31 @@ impl PickPlanner {
                 };
                 let offset = sb.max[2] - plane_top(sb);
                 let top_off = |b: &CollisionBox| b.max[2] - (offset + plane_top(b));
+                // Boxes on the face's plane within `reach` (m, either way along x and y) of
+                // the grasp point.
+                let on_face = |b: &CollisionBox, reach: [f64; 2]| {
+                    top_off(b).abs() <= tol
+                        && b.max[0] > g.x - reach[0]
+                        && b.min[0] < g.x + reach[0]
+                        && b.max[1] > g.y - reach[1]
+                        && b.min[1] < g.y + reach[1]
+                };
                 let mut member = vec![false; self.boxes.len()];
                 member[i] = true;
                 own.push(i);
-                let mut stack = vec![i];
-                let mut lo = [sb.min[0], sb.min[1]];
-                let mut hi = [sb.max[0], sb.max[1]];
-                while let Some(k) = stack.pop() {
-                    let a = self.boxes[k];
-                    for (j, b) in self.boxes.iter().enumerate() {
-                        if member[j] || top_off(b).abs() > tol {
-                            continue;
-                        }
-                        let touch = b.min[0] <= a.max[0] + 2e-3
-                            && b.max[0] >= a.min[0] - 2e-3
-                            && b.min[1] <= a.max[1] + 2e-3
-                            && b.max[1] >= a.min[1] - 2e-3;
-                        // Stay within the largest footprint around the grasp point.
-                        let inside = b.max[0] > g.x - hx
-                            && b.min[0] < g.x + hx
-                            && b.max[1] > g.y - hy
-                            && b.min[1] < g.y + hy;
-                        if touch && inside {
-                            member[j] = true;
-                            own.push(j);
-                            stack.push(j);
-                            lo = [lo[0].min(b.min[0]), lo[1].min(b.min[1])];
-                            hi = [hi[0].max(b.max[0]), hi[1].max(b.max[1])];
-                        }
-                    }
-                }
+                // Stay within the largest footprint around the grasp point.
+                own.extend(flood_fill(&self.boxes, &mut member, vec![i], |b| {
+                    on_face(b, [hx, hy])
+                }));
+                let (lo, hi) = own.iter().map(|&k| &self.boxes[k]).fold(
+                    ([sb.min[0], sb.min[1]], [sb.max[0], sb.max[1]]),
+                    |(lo, hi), b| {
+                        (
+                            [lo[0].min(b.min[0]), lo[1].min(b.min[1])],
+                            [hi[0].max(b.max[0]), hi[1].max(b.max[1])],
+                        )
+                    },
+                );
                 for (j, b) in self.boxes.iter().enumerate() {
                     let inside = b.max[0] > g.x - hx
                         && b.min[0] < g.x + hx
@@ -1289,8 +1311,21 @@ impl PickPlanner {
                 // holds (a large parcel gripped far from its centre reaches further than the
                 // lift and the transfer are checked with). A level continuation there is
                 // rather a level neighbour the flood fill ran into.
+                //
+                // The face the guard looks along is the flood fill's continued up to the
+                // full largest footprint around the grasp (the farthest a face holding the
+                // grasp point reaches from it): a grasp near one edge of a large parcel
+                // sees only the near half within the estimate's footprint, and of the
+                // candidates on such a face the planner would try them until one no longer
+                // saw the neighbour resting on the far edge (seed 8 of the README cell: the
+                // grasp 15 cm off the centre lifted the parcel into one leaning on it).
                 let guard = p.lift_guard;
                 if guard > 0.0 {
+                    let mut face = own.clone();
+                    let mut in_face = member.clone();
+                    face.extend(flood_fill(&self.boxes, &mut in_face, own.clone(), |b| {
+                        on_face(b, [2.0 * hx, 2.0 * hy])
+                    }));
                     let least = p.resting_height.unwrap_or(0.0).max(tol);
                     let close = |a: &CollisionBox, b: &CollisionBox, d: f64| {
                         b.max[0] > a.min[0] - d
@@ -1307,7 +1342,7 @@ impl PickPlanner {
                             && b.max[1] > g.y - hy
                             && b.min[1] < g.y + hy;
                         let neighbour = top_off(b) > least
-                            && own.iter().any(|&k| close(&self.boxes[k], b, guard));
+                            && face.iter().any(|&k| close(&self.boxes[k], b, guard));
                         let face_goes_on = !inside
                             && own.iter().any(|&k| {
                                 let a = &self.boxes[k];

@@ -1133,3 +1133,54 @@ fn only_a_neighbour_that_can_lie_on_the_parcel_refuses_the_lift() {
     assert!(!est.own.contains(&9));
     assert!(est.above.is_empty(), "{:?}", est.above);
 }
+
+#[test]
+fn a_neighbour_on_the_far_edge_of_a_face_gripped_near_its_near_edge_refuses_the_lift() {
+    use kiste_interfaces::picking::CollisionBox;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+    // A level top 40 cm long (x -0.17..0.23, container frame), gripped 15 cm off its centre;
+    // beyond its far edge a neighbour 6 cm higher, which may rest on that edge (seed 8 of
+    // the README cell: a parcel leaning over the far edge was lifted with it). Its far part
+    // lies beyond the estimate's largest footprint around the grasp.
+    let top = 0.25;
+    let mut boxes: Vec<CollisionBox> = (0..8)
+        .map(|i| {
+            let x0 = -0.17 + 0.05 * i as f64;
+            CollisionBox {
+                min: [x0, -0.1, 0.02],
+                max: [x0 + 0.05, 0.1, top + 0.01],
+            }
+        })
+        .collect();
+    let neighbour = boxes.len();
+    boxes.push(CollisionBox {
+        min: [-0.22, -0.1, 0.02],
+        max: [-0.175, 0.1, top + 0.07],
+    });
+    let mut planner = cell_planner(PickParams {
+        lift_guard: 0.01,
+        ..PickParams::default()
+    });
+    planner.set_snapshot_boxes(&boxes);
+    let container = *planner.world().container_pose();
+    let at = |x: f64| {
+        container
+            * Isometry3::from_parts(
+                Translation3::new(x, 0.0, top),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            )
+    };
+    let off_centre = planner.estimate_parcel(&at(0.15));
+    assert!(
+        !off_centre.own.contains(&0),
+        "beyond the footprint around the grasp"
+    );
+    assert_eq!(off_centre.above, vec![neighbour]);
+    // Gripped at the centre, the same neighbour refuses it too: the refusal is the face's,
+    // not the grasp point's.
+    assert_eq!(planner.estimate_parcel(&at(0.03)).above, vec![neighbour]);
+    // Without the neighbour, nothing does.
+    boxes.pop();
+    planner.set_snapshot_boxes(&boxes);
+    assert!(planner.estimate_parcel(&at(0.15)).above.is_empty());
+}

@@ -1,0 +1,137 @@
+//! Captured cell states where a pick went wrong, replayed offline through the deployed
+//! sensor, collision model and planner of `configs/parcel-cell.ron`: the scene file is
+//! scanned by the tilting laser, the collision model builds its snapshot from that cloud, and
+//! the planner estimates the parcel a grasp would lift. No process is started.
+//!
+//! A scene here is a pile `kiste scene capture` wrote while a cell ran; its comment says what
+//! went wrong with it.
+
+use std::path::Path;
+
+use kiste_collision_model::build_contents;
+use kiste_collision_model::component::CollisionModelConfig;
+use kiste_deployer::diagnostic::{Report, SourceText};
+use kiste_interfaces::picking::CollisionSnapshotHeader;
+use kiste_planner::component::PlannerConfig;
+use kiste_planner::pick::PickPlanner;
+use kiste_scene::component::pose_to_msg;
+use kiste_scene::{ContainerGeometry, Scene};
+use kiste_sensors::RangeSensorConfig;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+
+const DEPLOYMENT: &str = "configs/parcel-cell.ron";
+
+/// The config text of the deployment's component `name`.
+fn component_config(name: &str) -> String {
+    let text = std::fs::read_to_string(DEPLOYMENT).unwrap();
+    let source = SourceText::new(DEPLOYMENT, text);
+    let mut report = Report::new(&source);
+    let parsed = kiste_deployer::parse::parse(&mut report).expect(DEPLOYMENT);
+    let c = parsed
+        .components
+        .iter()
+        .find(|c| c.name.value == name)
+        .unwrap_or_else(|| panic!("{DEPLOYMENT}: no component '{name}'"));
+    c.config.given().expect("a config").value.to_string()
+}
+
+/// The deployed planner with the snapshot the deployed collision model builds from one scan
+/// of `scene_file` by the deployed laser (the container at its nominal pose).
+fn planner_on(
+    scene_file: &str,
+) -> (
+    PickPlanner,
+    Scene,
+    Vec<kiste_interfaces::picking::CollisionBox>,
+) {
+    let scene = Scene::load_file(Path::new(scene_file)).unwrap();
+    let laser: serde_ron_sensor::Config = ron::from_str(&component_config("laser")).unwrap();
+    let mut sensor = RangeSensorConfig::load(Path::new(&laser.sensor))
+        .unwrap()
+        .build()
+        .unwrap();
+    let cloud = sensor.capture(&scene, None).unwrap();
+    let points: Vec<Point3<f64>> = cloud.points.iter().map(|p| p.cast()).collect();
+    let collision: CollisionModelConfig = ron::from_str(&component_config("collision")).unwrap();
+    let container: ContainerGeometry = *scene.container();
+    let (boxes, stats) = build_contents(&points, &container, &collision.hierarchy);
+    let header = CollisionSnapshotHeader {
+        container_pose: pose_to_msg(&container.pose),
+        boxes: boxes.len() as u32,
+        depth: stats.depth,
+        points: stats.used,
+        margin: collision.hierarchy.margin,
+        wall_clearance: collision.hierarchy.wall_clearance,
+        ..CollisionSnapshotHeader::default()
+    };
+    let config: PlannerConfig = ron::from_str(&component_config("planner")).unwrap();
+    let mut planner = config.planner().unwrap();
+    planner.set_snapshot(&header, &boxes).unwrap();
+    (planner, scene, boxes)
+}
+
+/// The laser component's config, as far as this test needs it.
+mod serde_ron_sensor {
+    #[derive(serde::Deserialize)]
+    pub struct Config {
+        #[allow(dead_code)]
+        pub scene: String,
+        pub sensor: String,
+    }
+}
+
+/// Suction grasps straight down on a grid over the top face of parcel `index`, at least
+/// `inset` inside its edges (world frame).
+fn grasps_on_top(scene: &Scene, index: usize, inset: f64) -> Vec<Isometry3<f64>> {
+    let parcel = &scene.parcels()[index];
+    let half = parcel.size / 2.0;
+    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let mut out = Vec::new();
+    for i in -2..=2 {
+        for j in -2..=2 {
+            let local = Point3::new(
+                (half.x - inset) * i as f64 / 2.0,
+                (half.y - inset) * j as f64 / 2.0,
+                half.z,
+            );
+            let p = parcel.pose * local;
+            out.push(Isometry3::from_parts(Translation3::from(p.coords), down));
+        }
+    }
+    out
+}
+
+#[test]
+fn a_parcel_another_leans_on_is_not_lifted_from_anywhere_on_its_top() {
+    let scene_file = "configs/scenes/seed8-leaning-on-far-edge.ron";
+    let (planner, scene, boxes) = planner_on(scene_file);
+    // [4]: [17] leans on its far edge. Wherever on its visible top it is gripped (the
+    // part under [17]'s overhang aside), the lift is refused.
+    let mut refused = 0;
+    let grasps = grasps_on_top(&scene, 4, 0.06);
+    for g in &grasps {
+        // The overhang: [17] reaches 4 cm over the edge towards the front wall (-x).
+        if g.translation.x < 1.92 {
+            continue;
+        }
+        let estimate = planner.estimate_parcel(g);
+        assert!(
+            !estimate.above.is_empty(),
+            "{scene_file}: a grasp at {:.3?} lifts parcel [4] with [17] on it",
+            g.translation.vector
+        );
+        refused += 1;
+    }
+    assert!(refused >= 15, "{refused} grasps checked");
+    // [0] beside it (3 cm away, 4 cm lower), nothing on it or higher beside it: lifted from
+    // every grasp point.
+    for g in &grasps_on_top(&scene, 0, 0.06) {
+        let estimate = planner.estimate_parcel(g);
+        assert!(
+            estimate.above.is_empty(),
+            "{scene_file}: a grasp at {:.3?} on parcel [0] refused: boxes {:?}",
+            g.translation.vector,
+            estimate.above.iter().map(|&i| boxes[i]).collect::<Vec<_>>()
+        );
+    }
+}
