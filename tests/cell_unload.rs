@@ -82,7 +82,25 @@ fn deploy_cell(
     scene_fields: &str,
     extra: &[&str],
 ) -> (serde_json::Value, String, String) {
-    let deployment = repo_file(cell);
+    deploy_text(
+        sb,
+        &repo_file(cell),
+        name,
+        sequencer_fields,
+        scene_fields,
+        extra,
+    )
+}
+
+/// As [`deploy_cell`], for the deployment's text.
+fn deploy_text(
+    sb: &Sandbox,
+    deployment: &str,
+    name: &str,
+    sequencer_fields: &str,
+    scene_fields: &str,
+    extra: &[&str],
+) -> (serde_json::Value, String, String) {
     assert!(deployment.matches("49153").count() >= 2);
     let sequencer = "type: \"sequencer\",\n            config: (";
     let scene = "type: \"scene\",\n            config: (";
@@ -280,6 +298,49 @@ fn a_killed_motion_generator_brakes_the_robot_and_the_cycle_continues() {
 /// (`--refill`), unloaded twice. Every parcel reaches the drop-off, nothing collides, no
 /// message is lost, every component reports its memory, nothing is left behind. (The
 /// hour-long soak: `kiste deploy configs/parcel-cell.ron --duration 1h --refill`.)
+#[test]
+fn parcels_no_grasp_can_move_are_taken_out_by_hand_and_the_container_is_emptied() {
+    // Four parcels the README cell left with seed 8: the top one 31° steep against the front
+    // wall, out of the lance's reach, the others under it (configs/scenes/…).
+    let scene = "configs/scenes/seed8-stuck-by-the-front-wall.ron";
+    let deployment = repo_file("configs/parcel-cell.ron");
+    let cell_file = "scene: \"configs/cells/pedestal-cell.ron\"";
+    assert_eq!(
+        deployment.matches(cell_file).count(),
+        2,
+        "the scene's and the laser's"
+    );
+    let deployment = deployment.replace(cell_file, &format!("scene: \"{scene}\""));
+    let sb = Sandbox::new("byhand");
+    let (r, stdout, tail) =
+        deploy_text(&sb, &deployment, "byhand", "empty_confirm: 3.0, ", "", &[]);
+    let cell = &r["cell"];
+    assert_eq!(cell["final_state"], "Done", "{cell:#}\n{stdout}\n{tail}");
+    assert_eq!(cell["job_done"], true, "{cell:#}");
+    // Nothing left in the cell, some of it taken out by hand, the rest unloaded.
+    assert_eq!(cell["parcels_left"], 0, "{cell:#}\n{stdout}");
+    let by_hand = cell["parcels_removed_by_hand"].as_u64().unwrap();
+    assert!(by_hand >= 1, "{cell:#}");
+    assert_eq!(
+        cell["parcels_unloaded"].as_u64().unwrap() + by_hand,
+        4,
+        "{cell:#}"
+    );
+    assert!(stdout.contains("taken out by hand"), "{stdout}");
+    assert_eq!(cell["collisions"], 0, "{cell:#}");
+    assert_eq!(cell["limit_violations"], 0, "{cell:#}");
+    assert_eq!(cell["lost_messages"], 0, "{cell:#}");
+    let scene_log = std::fs::read_to_string(sb.run_dir("byhand").join("logs/scene.log"))
+        .expect("the scene's log");
+    assert_eq!(
+        scene_log.matches("RemovedByHand(").count() as u64,
+        by_hand,
+        "{scene_log}"
+    );
+    assert_eq!(r["shm_left"].as_array().map(Vec::len), Some(0));
+    assert!(shm_files("ks_byhand_").is_empty());
+}
+
 #[test]
 fn refilled_containers_are_unloaded_again_and_nothing_is_lost_or_left() {
     const SOAK_PICKS: u64 = 4;

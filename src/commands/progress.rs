@@ -4,7 +4,9 @@
 //!
 //! The observer is an ordinary subscriber in the deployment's iceoryx2 domain, like
 //! `kiste echo`: it reads the sequencer's `events` and `picks` outputs and never touches a
-//! real-time process. A deployment without a sequencer has no observer.
+//! real-time process. A deployment without a sequencer has no observer. In a simulated
+//! cell it also reads the `scene`'s ground truth (`world`), so the summary says how many
+//! parcels were really left in the cell — the sequencer only knows what the sensors saw.
 
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write as _};
@@ -19,7 +21,8 @@ use kiste_deployer::supervise::domain_for;
 use kiste_interfaces::picking::{
     PickFailure, PickReport, SequencerEvent, SequencerEventKind, SequencerState,
 };
-use kiste_realtime::ports::{FrameHeader, Ipc};
+use kiste_interfaces::{ParcelPose, SceneStateHeader};
+use kiste_realtime::ports::{FrameHeader, Ipc, SliceFrame};
 use kiste_realtime::runner::domain_config;
 
 use crate::bench::loop_bench::subscriber;
@@ -27,6 +30,8 @@ use kiste_realtime::status::ComponentStatus;
 use serde_json::{Value, json};
 
 type Sub<T> = iceoryx2::port::subscriber::Subscriber<Ipc, T, FrameHeader>;
+type WorldSub =
+    iceoryx2::port::subscriber::Subscriber<Ipc, [ParcelPose], SliceFrame<SceneStateHeader>>;
 
 /// Follows one sequencer (see the module documentation).
 pub struct CellObserver {
@@ -38,6 +43,13 @@ pub struct CellObserver {
     service_picks: String,
     events: Option<Sub<SequencerEvent>>,
     picks: Option<Sub<PickReport>>,
+    /// The `scene` component's `world` service, in a simulated cell.
+    service_world: Option<String>,
+    world: Option<WorldSub>,
+    /// Parcels still in the cell (not put down at the drop-off) in the last world state.
+    parcels_left: Option<u32>,
+    /// Parcels an operator took out by hand, in the last world state.
+    removed_by_hand: Option<u32>,
     state: SequencerState,
     succeeded: u64,
     /// Of `succeeded`, the picks of an operator's grasp.
@@ -67,6 +79,11 @@ impl CellObserver {
             .iter()
             .find(|c| c.type_name == "motion-generator")
             .map(|c| c.name.clone());
+        let service_world = d
+            .components
+            .iter()
+            .find(|c| c.type_name == "scene")
+            .map(|c| output_service(d, &c.name, "world").name);
         let domain = domain_for(name, &run_dir(name));
         let config = domain_config(&domain).ok()?;
         let node = NodeBuilder::new()
@@ -83,6 +100,10 @@ impl CellObserver {
             node: Some(node),
             events: None,
             picks: None,
+            service_world,
+            world: None,
+            parcels_left: None,
+            removed_by_hand: None,
             state: SequencerState::Idle,
             succeeded: 0,
             by_operator: 0,
@@ -103,6 +124,7 @@ impl CellObserver {
     pub fn close(&mut self) {
         self.events = None;
         self.picks = None;
+        self.world = None;
         self.node = None;
     }
 
@@ -116,6 +138,18 @@ impl CellObserver {
         }
         if self.picks.is_none() {
             self.picks = subscriber(node, &self.service_picks);
+        }
+        if self.world.is_none()
+            && let Some(service) = &self.service_world
+        {
+            self.world = world_subscriber(node, service);
+        }
+        if let Some(sub) = &self.world {
+            while let Ok(Some(s)) = sub.receive() {
+                let h = s.user_header().header;
+                self.parcels_left = Some(h.parcels);
+                self.removed_by_hand = Some(h.removed_by_hand);
+            }
         }
         if let Some(sub) = &self.events {
             while let Ok(Some(s)) = sub.receive() {
@@ -258,6 +292,8 @@ impl CellObserver {
             "job_done": self.job_done.is_some(),
             "parcels_unloaded": self.succeeded,
             "parcels_unloaded_with_operator": self.by_operator,
+            "parcels_left": self.parcels_left,
+            "parcels_removed_by_hand": self.removed_by_hand,
             "failed_attempts": self.failures.values().sum::<u64>(),
             "failures": self.failures,
             "help_requests": self.help_requests,
@@ -284,18 +320,25 @@ impl CellObserver {
                 .map_or("-".into(), |v| format!("{v:.2} s"))
         };
         println!(
-            "cell: {} parcels unloaded{}{}, {} failed attempts {}, time per pick {}, scan to first \
-             set-point {}, planning {}",
+            "cell: {} parcels unloaded{}{}{}, {} failed attempts {}, time per pick {}, scan to \
+             first set-point {}, planning {}",
             self.succeeded,
             if self.by_operator > 0 {
                 format!(" ({} pointed at by the operator)", self.by_operator)
             } else {
                 String::new()
             },
-            if self.job_done.is_some() {
-                " (container empty)"
-            } else {
-                ""
+            match self.removed_by_hand {
+                Some(n) if n > 0 => format!(", {n} taken out by hand"),
+                _ => String::new(),
+            },
+            match (self.job_done.is_some(), self.parcels_left) {
+                (true, Some(0)) => " (container empty)".to_string(),
+                (true, Some(n)) =>
+                    format!(" (the container looked empty, but {n} parcels are left in the scene)"),
+                (true, None) => " (container empty)".to_string(),
+                (false, Some(n)) => format!(" ({n} parcels left in the scene)"),
+                (false, None) => String::new(),
             },
             cell["failed_attempts"],
             cell["failures"],
@@ -311,4 +354,19 @@ impl CellObserver {
             cell["lost_messages"]
         );
     }
+}
+
+/// A subscriber to a scene's `world` service (slice samples), or `None` while it does not
+/// exist yet.
+fn world_subscriber(node: &Node<Ipc>, service: &str) -> Option<WorldSub> {
+    let name: ServiceName = service.try_into().ok()?;
+    node.service_builder(&name)
+        .publish_subscribe::<[ParcelPose]>()
+        .user_header::<SliceFrame<SceneStateHeader>>()
+        .open()
+        .ok()?
+        .subscriber_builder()
+        .buffer_size(1)
+        .create()
+        .ok()
 }

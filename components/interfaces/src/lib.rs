@@ -251,8 +251,8 @@ pub struct SceneStateHeader {
     pub removed: u32,
     /// Id of the parcel the gripper holds, or [`NO_PARCEL`].
     pub attached: u32,
-    /// Reserved, 0.
-    pub reserved: u32,
+    /// Parcels an operator took out by hand so far (`picking::HandRemoval`; not in `removed`).
+    pub removed_by_hand: u32,
     /// Pose of the gripper's TCP in the world (identity before the robot was seen).
     pub gripper_pose: Pose,
     /// Pose of the container frame (centre of its outer bottom face) in the world.
@@ -267,7 +267,7 @@ impl Default for SceneStateHeader {
             parcels: 0,
             removed: 0,
             attached: NO_PARCEL,
-            reserved: 0,
+            removed_by_hand: 0,
             gripper_pose: Pose::IDENTITY,
             container_pose: Pose::IDENTITY,
         }

@@ -36,6 +36,10 @@ wire_enum! {
         Suction = 1,
         /// A two-finger gripper: the pose's origin is between the jaws, x across the jaws.
         TwoFinger = 2,
+        /// No grasp: an operator's answer to a [`HelpRequest`] saying they took parcels out
+        /// of the container by hand (what neither the robot nor a pointed-at grasp could
+        /// move). The pose is ignored; the sequencer scans again.
+        ByHand = 3,
     }
 }
 
@@ -481,6 +485,9 @@ wire_enum! {
         HelpRequested = 4,
         /// The container is empty.
         JobDone = 5,
+        /// The operator answered a help request by clearing parcels by hand
+        /// ([`GraspKind::ByHand`]).
+        ClearedByHand = 6,
     }
 }
 
@@ -550,6 +557,23 @@ pub struct HelpRequest {
     pub failures: u32,
     /// `cloud_sequence` of the newest scan, for the operator's view.
     pub cloud_sequence: u64,
+}
+
+/// An operator took a parcel out of the cell by hand. A real cell's operator interface may
+/// record it; in a simulated cell the `scene` removes the parcel from its world (its
+/// `removed_by_hand` count), as a person reaching in would.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("kiste::HandRemoval")]
+pub struct HandRemoval {
+    /// When it was taken out (`CLOCK_MONOTONIC` ns).
+    pub stamp_ns: u64,
+    /// The help request it answers.
+    pub request_id: u64,
+    /// The parcel's id in the scene (a `ParcelPose::id`).
+    pub parcel: u32,
+    /// Reserved, 0.
+    pub reserved: u32,
 }
 
 #[cfg(test)]

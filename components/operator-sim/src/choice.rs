@@ -310,6 +310,34 @@ pub fn choose(
         .find(|o| !o.covered || gives_way(o))
 }
 
+/// The parcel a person takes out by hand once pointing did not help: of the parcels nothing
+/// lies on (judged as for a covered offer, whatever their faces' tilt), the first one of
+/// `tried` — pointed at, and still there — else the highest. `None` for an empty cell.
+pub fn by_hand(parcels: &[ParcelPose], criteria: &Criteria, tried: &[u32]) -> Option<u32> {
+    let solids: Vec<Solid> = parcels
+        .iter()
+        .filter(|p| p.flags & parcel_flags::ATTACHED == 0)
+        .filter_map(Solid::from_msg)
+        .collect();
+    let free: Vec<&Solid> = solids
+        .iter()
+        .filter(|s| {
+            !solids
+                .iter()
+                .any(|o| o.id != s.id && lies_above(s, criteria.edge_margin, o))
+        })
+        .collect();
+    tried
+        .iter()
+        .copied()
+        .find(|id| free.iter().any(|s| s.id == *id))
+        .or_else(|| {
+            free.iter()
+                .max_by(|a, b| a.pose.translation.z.total_cmp(&b.pose.translation.z))
+                .map(|s| s.id)
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -365,6 +393,32 @@ mod tests {
             true
         });
         assert_eq!((o.map(|o| o.parcel), asked), (Some(0), vec![0]));
+    }
+
+    #[test]
+    fn by_hand_the_first_parcel_pointed_at_else_the_highest_nothing_lies_on_whatever_its_tilt() {
+        // Faces up to 20° are pointed at; parcel 2 is tilted 34°.
+        let criteria = Criteria {
+            max_face_tilt: 0.35,
+            ..CRITERIA
+        };
+        let steep = Isometry3::from_parts(
+            Vector3::new(1.0, 0.0, 0.3).into(),
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.6),
+        );
+        let pile = [
+            // 0 on the floor, 1 on it; 2 alone, standing steeply (never offered).
+            parcel(0, [0.4, 0.3, 0.2], at(0.0, 0.0, 0.1)),
+            parcel(1, [0.2, 0.2, 0.1], at(-0.1, 0.0, 0.25)),
+            parcel(2, [0.3, 0.3, 0.15], steep),
+        ];
+        assert!(offers(&pile, &criteria).iter().all(|o| o.parcel != 2));
+        // Nothing pointed at: the highest free one, steep or not.
+        assert_eq!(by_hand(&pile, &criteria, &[]), Some(2));
+        // Pointed at 1 first: that one (0 is covered, and gone 9 is skipped).
+        assert_eq!(by_hand(&pile, &criteria, &[9, 1, 2]), Some(1));
+        assert_eq!(by_hand(&pile, &criteria, &[0]), Some(2));
+        assert_eq!(by_hand(&[], &criteria, &[1]), None);
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! | `help` | input | `HelpRequest` | the sequencer asks for a grasp |
 //! | `world` | input | `SceneStateHeader` + `[ParcelPose]` | the true scene (the `scene` component) |
 //! | `grasp` | output | `GraspCandidate` | the operator's grasp, to the sequencer's `operator` input |
+//! | `take` | output | `HandRemoval` | with `clear_by_hand`: a parcel taken out by hand, to the scene's `take` input |
 //!
 //! Each help request is answered once, `response_time` after it arrived, from the newest
 //! scene state then. Parcels pointed at are remembered and not offered again until the
@@ -18,8 +19,15 @@
 //! leaning on another's edge slides off when that one is taken, and that one lying on it
 //! would come along. That is how the last parcels of a pile come out whose tops lean too
 //! steeply for the cup: the ones they lean on are lifted from under them and they fall flat.
+//!
+//! With `clear_by_hand`, an operator whose pointing did not help — every parcel on offer was
+//! pointed at since the last one came out, or none is on offer — takes one out by hand
+//! ([`crate::choice::by_hand`]: the first one pointed at, else the highest nothing lies on),
+//! tells the scene (`take`), and answers the request with a [`GraspKind::ByHand`] "grasp":
+//! the sequencer scans again. A steep parcel wedged by a wall that the lance cannot reach
+//! otherwise keeps a pile from ever being emptied (seed 8 of the README cell).
 
-use kiste_interfaces::picking::{GraspCandidate, GraspKind, HelpRequest};
+use kiste_interfaces::picking::{GraspCandidate, GraspKind, HandRemoval, HelpRequest};
 use kiste_interfaces::{ParcelPose, SceneStateHeader};
 use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Input, Output, Ports, Read,
@@ -29,7 +37,7 @@ use kiste_scene::component::{apply_pile_state, pose_to_msg};
 use kiste_scene::{CellDescription, Contents, ParcelId, Scene};
 use serde::{Deserialize, Serialize};
 
-use crate::choice::{Criteria, Offer, choose};
+use crate::choice::{Criteria, Offer, by_hand, choose};
 
 /// Configuration of the `operator-sim` component.
 ///
@@ -65,6 +73,10 @@ pub struct OperatorSimConfig {
     /// (none: covered parcels are never pointed at).
     #[serde(default)]
     pub lift_rehearsal: Option<LiftRehearsalConfig>,
+    /// Take a parcel out by hand where pointing did not help (see the module docs; false:
+    /// keep pointing).
+    #[serde(default)]
+    pub clear_by_hand: bool,
 }
 
 /// How the operator judges lifting a parcel another one rests on
@@ -129,6 +141,7 @@ impl Default for OperatorSimConfig {
             edge_margin: default_edge_margin(),
             clearance: default_clearance(),
             lift_rehearsal: None,
+            clear_by_hand: false,
         }
     }
 }
@@ -249,6 +262,7 @@ pub struct OperatorSimComponent {
     help: Input<HelpRequest>,
     world: SliceInput<SceneStateHeader, ParcelPose>,
     grasp: Output<GraspCandidate>,
+    take: Output<HandRemoval>,
     /// The request being answered and when the answer is due (`CLOCK_MONOTONIC` ns).
     pending: Option<(HelpRequest, u64)>,
     answered: u64,
@@ -258,6 +272,8 @@ pub struct OperatorSimComponent {
     /// Whether "nothing to point at" was logged for the pending request.
     told_nothing: bool,
     answers: u64,
+    /// Of `answers`, parcels taken out by hand.
+    by_hand: u64,
     rehearsal: Option<Rehearsal>,
 }
 
@@ -292,6 +308,7 @@ impl Component for OperatorSimComponent {
             help: ports.input("help")?,
             world: ports.slice_input("world")?,
             grasp: ports.output("grasp")?,
+            take: ports.output("take")?,
             config,
             pending: None,
             answered: 0,
@@ -299,11 +316,13 @@ impl Component for OperatorSimComponent {
             removed: 0,
             told_nothing: false,
             answers: 0,
+            by_hand: 0,
         })
     }
 
     fn start(&mut self, _cx: &Context) -> Result<(), ComponentError> {
         self.grasp.update_connections();
+        self.take.update_connections();
         Ok(())
     }
 
@@ -338,6 +357,13 @@ impl Component for OperatorSimComponent {
                 .is_some_and(|r| r.gives_way(header, msg.data, o))
         };
         let mut offer = choose(msg.data, &criteria, &self.tried, &mut gives_way);
+        if offer.is_none() && self.config.clear_by_hand {
+            // Pointing did not help, or there is nothing to point at.
+            if let Some(parcel) = by_hand(msg.data, &criteria, &self.tried) {
+                self.take_out(help, parcel, cx.now_ns);
+                return Ok(());
+            }
+        }
         if offer.is_none() && !self.tried.is_empty() {
             // Everything on offer was tried: the pile may have moved since, start over.
             self.tried.clear();
@@ -385,9 +411,39 @@ impl Component for OperatorSimComponent {
 
     fn stop(&mut self, _cx: &Context) {
         tracing::info!(
-            "operator-sim stopped: {} help requests answered",
-            self.answers
+            "operator-sim stopped: {} help requests answered ({} by taking a parcel out by \
+             hand)",
+            self.answers,
+            self.by_hand
         );
+    }
+}
+
+impl OperatorSimComponent {
+    /// Takes `parcel` out by hand and answers `help` so ([`GraspKind::ByHand`]).
+    fn take_out(&mut self, help: HelpRequest, parcel: u32, now_ns: u64) {
+        tracing::info!(
+            help = help.request_id,
+            parcel,
+            "operator takes parcel {parcel} out by hand (pointing did not help)"
+        );
+        // Failed writes are counted by the ports; the sequencer asks again after its timeout.
+        let _ = self.take.write(HandRemoval {
+            stamp_ns: now_ns,
+            request_id: help.request_id,
+            parcel,
+            reserved: 0,
+        });
+        let _ = self.grasp.write(GraspCandidate {
+            id: parcel,
+            kind: GraspKind::ByHand as u32,
+            ..GraspCandidate::default()
+        });
+        self.tried.clear();
+        self.answered = help.request_id;
+        self.pending = None;
+        self.answers += 1;
+        self.by_hand += 1;
     }
 }
 

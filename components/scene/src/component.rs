@@ -31,6 +31,8 @@
 //!
 //! Besides `world`, the component writes `contact` ([`GripperContact`]) for every robot state:
 //! whether the cup seals on a parcel, so the simulated robot's vacuum can build up only then.
+//! On its optional `take` input ([`HandRemoval`]) an operator — the operator simulation —
+//! takes a parcel out by hand: it leaves the world, counted as `removed_by_hand`.
 //!
 //! The logic without ports is [`SimWorld`], which tests and tools drive directly:
 //!
@@ -59,6 +61,7 @@
 use std::mem::MaybeUninit;
 use std::path::Path;
 
+use kiste_interfaces::picking::HandRemoval;
 use kiste_interfaces::{
     GripperContact, NO_PARCEL, ParcelPose, Pose, RobotState, SceneStateHeader, parcel_flags,
 };
@@ -574,6 +577,8 @@ pub enum WorldEvent {
     Removed(ParcelId),
     /// The parcel was let go outside the drop-off and fell.
     Dropped(ParcelId),
+    /// An operator took the parcel out by hand ([`SimWorld::remove_by_hand`]).
+    RemovedByHand(ParcelId),
 }
 
 /// What one gripper update saw and did.
@@ -609,6 +614,8 @@ pub struct SimWorld {
     stamp_ns: Option<u64>,
     /// The vacuum has been on without a seal (reported when it goes off).
     unsealed_vacuum: bool,
+    /// Parcels an operator took out by hand ([`SimWorld::remove_by_hand`]).
+    removed_by_hand: u32,
 }
 
 impl SimWorld {
@@ -625,6 +632,7 @@ impl SimWorld {
             tcp: None,
             stamp_ns: None,
             unsealed_vacuum: false,
+            removed_by_hand: 0,
         }
     }
 
@@ -662,6 +670,31 @@ impl SimWorld {
     pub fn container_empty(&self) -> bool {
         self.held.is_none()
             && self.scene.parcels_outside_container(0.05).len() == self.scene.parcels().len()
+    }
+
+    /// An operator takes parcel `id` out by hand (the semi-automatic mode's last resort):
+    /// it leaves the cell, the others settle; a new version. The held parcel, or one not in
+    /// the cell, is refused.
+    pub fn remove_by_hand(&mut self, id: ParcelId) -> Result<Vec<WorldEvent>, SceneError> {
+        if self.held.is_some_and(|h| h.id == id) {
+            return Err(SceneError::AlreadyAttached(id));
+        }
+        self.scene.remove(id)?;
+        self.removed_by_hand += 1;
+        self.version += 1;
+        let r = self.scene.settle();
+        Ok(vec![
+            WorldEvent::RemovedByHand(id),
+            WorldEvent::Settled {
+                steps: r.steps,
+                at_rest: r.at_rest,
+            },
+        ])
+    }
+
+    /// Parcels an operator took out by hand so far.
+    pub fn removed_by_hand(&self) -> u32 {
+        self.removed_by_hand
     }
 
     /// Fills the emptied container again ([`Scene::refill`]); a new version. Returns the
@@ -838,14 +871,17 @@ impl SimWorld {
 
     /// The header of the current state message.
     pub fn header(&self, stamp_ns: u64) -> SceneStateHeader {
+        // The scene keeps every parcel that left the cell; those taken out by hand are
+        // counted apart.
         let truth_removed = self.scene.removed().len();
+        let at_drop_off = truth_removed.saturating_sub(self.removed_by_hand as usize);
         SceneStateHeader {
             stamp_ns,
             version: self.version,
             parcels: self.scene.parcels().len() as u32,
-            removed: truth_removed.min(u32::MAX as usize) as u32,
+            removed: at_drop_off.min(u32::MAX as usize) as u32,
             attached: self.held.map(|h| h.id.0).unwrap_or(NO_PARCEL),
-            reserved: 0,
+            removed_by_hand: self.removed_by_hand,
             gripper_pose: self.tcp.map(|t| pose_to_msg(&t)).unwrap_or(Pose::IDENTITY),
             container_pose: pose_to_msg(&self.scene.container().pose),
         }
@@ -1018,6 +1054,8 @@ pub struct SceneComponent {
     config: SceneComponentConfig,
     gripper: GripperModel,
     robot: Input<RobotState>,
+    /// An operator's parcels taken out by hand (the operator simulation's `take`).
+    take: Input<HandRemoval>,
     world_out: SliceOutput<SceneStateHeader, ParcelPose>,
     contact: Output<GripperContact>,
     world: Option<SimWorld>,
@@ -1153,6 +1191,7 @@ impl Component for SceneComponent {
             .unwrap_or_else(|_| GripperModel::default());
         Ok(SceneComponent {
             robot: ports.optional_input("robot")?,
+            take: ports.optional_input("take")?,
             world_out: ports.slice_output("world", config.max_parcels.max(1))?,
             contact: ports.output("contact")?,
             gripper,
@@ -1256,6 +1295,24 @@ impl Component for SceneComponent {
                     }
                 }
                 None => tracing::warn!("robot state with non-finite joint positions ignored"),
+            }
+        }
+        if let Some(t) = self.take.read().new_value().copied()
+            && let Some(world) = self.world.as_mut()
+        {
+            match world.remove_by_hand(ParcelId(t.parcel)) {
+                Ok(events) => {
+                    for e in &events {
+                        tracing::info!(version = world.version(), "world: {e:?}");
+                    }
+                    self.write_truth();
+                }
+                // An id from outside: a warning, never a panic.
+                Err(e) => tracing::warn!(
+                    help = t.request_id,
+                    "parcel {} not taken out by hand: {e}",
+                    t.parcel
+                ),
             }
         }
         self.refill_if_due(cx.now_ns);
@@ -1408,6 +1465,48 @@ mod tests {
         assert!(ids.iter().all(|id| *id > stray.0), "{ids:?}");
         assert!(world.scene().parcels_outside_container(0.01).is_empty());
         assert_eq!(world.scene().removed().len(), 1);
+    }
+
+    #[test]
+    fn an_operator_takes_a_parcel_out_by_hand_but_not_the_held_one() {
+        let mut scene = empty_cell();
+        let bottom = put(&mut scene, [0.4, 0.3, 0.2], 5.0, [2.0, 0.0, 0.12]);
+        let top = put(&mut scene, [0.3, 0.3, 0.2], 3.0, [2.0, 0.0, 0.33]);
+        let beside = put(&mut scene, [0.3, 0.3, 0.2], 3.0, [2.0, -0.4, 0.12]);
+        assert!(scene.settle().at_rest);
+        let mut world = SimWorld::new(scene, GripperModel::default(), 0.05);
+        let v0 = world.version();
+        let events = world.remove_by_hand(top).unwrap();
+        assert!(
+            matches!(events[..], [WorldEvent::RemovedByHand(id), WorldEvent::Settled { .. }] if id == top),
+            "{events:?}"
+        );
+        assert!(world.version() > v0);
+        assert!(world.scene().parcel(top).is_none());
+        let header = world.header(0);
+        assert_eq!(
+            (header.parcels, header.removed, header.removed_by_hand),
+            (2, 0, 1),
+            "not counted as put down at the drop-off"
+        );
+        // Gone already, or held by the gripper: refused, nothing changes.
+        assert!(matches!(
+            world.remove_by_hand(top),
+            Err(SceneError::UnknownParcel(_))
+        ));
+        let top_of_bottom = world.scene().parcel(bottom).unwrap().pose.translation.z + 0.1;
+        world
+            .update_gripper(&down_at(2.0, 0.0, top_of_bottom), true, true)
+            .unwrap();
+        assert_eq!(world.held(), Some(bottom));
+        let v1 = world.version();
+        assert!(matches!(
+            world.remove_by_hand(bottom),
+            Err(SceneError::AlreadyAttached(_))
+        ));
+        assert_eq!(world.version(), v1);
+        world.remove_by_hand(beside).unwrap();
+        assert_eq!(world.header(0).removed_by_hand, 2);
     }
 
     #[test]
@@ -1670,6 +1769,6 @@ mod tests {
         );
         let d = kiste_realtime::runner::describe::<SceneComponent>();
         let names: Vec<&str> = d.ports.iter().map(|p| p.name.as_str()).collect();
-        assert_eq!(names, ["robot", "world", "contact"]);
+        assert_eq!(names, ["robot", "take", "world", "contact"]);
     }
 }

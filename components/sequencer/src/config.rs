@@ -33,6 +33,11 @@ pub struct SequencerConfig {
     pub end_on_empty: bool,
     /// Wait between scans of an empty container when `end_on_empty` is false, s.
     pub empty_rescan_period: f64,
+    /// With `end_on_empty`: how long an empty-looking container waits for the operator's
+    /// answer to "is anything left?" (a help request `NoGrasp` with no failures) before the
+    /// job ends, s. A parcel the sensors cannot see (in a wall's shadow) is pointed at
+    /// meanwhile and picked. 0: the job ends at once, nobody is asked.
+    pub empty_confirm: f64,
     /// Rest at the scan pose before triggering a scan (the arm stops swinging), s.
     pub settle_time: f64,
     /// Longest wait for vacuum-ok after switching the vacuum on at the grasp, s.
@@ -70,6 +75,7 @@ impl Default for SequencerConfig {
             max_picks: None,
             end_on_empty: true,
             empty_rescan_period: 10.0,
+            empty_confirm: 10.0,
             settle_time: 0.3,
             vacuum_build_up: 1.5,
             vacuum_loss_confirm: 0.1,
@@ -203,6 +209,7 @@ impl SequencerConfig {
             return Err(ConfigError::new("max_picks", "must be >= 1 (or None)"));
         }
         positive("empty_rescan_period", self.empty_rescan_period)?;
+        non_negative("empty_confirm", self.empty_confirm)?;
         non_negative("settle_time", self.settle_time)?;
         positive("vacuum_build_up", self.vacuum_build_up)?;
         non_negative("vacuum_loss_confirm", self.vacuum_loss_confirm)?;

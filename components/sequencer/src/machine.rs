@@ -10,12 +10,14 @@
 //!   vacuum off, and the retreat ends in Scanning, where the robot stands (no way back)
 //! with `scan_sweep`: a frame at the scan pose, then ─▶ ToScanPose (next sweep pose) ─settled─▶
 //!   a frame there …, Scanning after the last (the plan starts where the sweep ended)
-//! EmptyContainer ─▶ Done          no grasp / no path / timeout ─▶ new scan
-//! EmptyContainer without end_on_empty ─▶ Idle (help asked once) ─operator grasp─▶ new scan,
-//!   still empty ─▶ Planning …; else rescan every empty_rescan_period
+//! EmptyContainer ─▶ Idle (help asked once) ─operator grasp─▶ new scan, still empty ─▶
+//!   Planning …; unanswered: ─empty_confirm─▶ Done (end_on_empty; at once if it is 0), or
+//!   a rescan every empty_rescan_period (without end_on_empty)
+//! no grasp / no path / timeout ─▶ new scan
 //! no vacuum at the grasp ─▶ back out (Retreating) ─▶ plan the next candidate
 //! vacuum lost while carrying ─▶ finish the transfer, release, retreat ─▶ new scan
 //! max_failures in a row ─▶ WaitingForOperator (help) ─operator grasp─▶ Planning …
+//!   ─cleared by hand (GraspKind::ByHand)─▶ new scan (failures in a row start over)
 //! fatal robot fault / motion time-out ─▶ Failed
 //! ```
 //!
@@ -25,8 +27,8 @@
 //! (a restarted peer's replay, a late answer after a time-out) is ignored.
 
 use kiste_interfaces::picking::{
-    GraspCandidate, GraspListHeader, HelpRequest, PickFailure, PickPlanHeader, PickReport,
-    PickSegment, PlanKind, PlanRequest, PlanStatus, PlanWaypoint, SequencerEvent,
+    GraspCandidate, GraspKind, GraspListHeader, HelpRequest, PickFailure, PickPlanHeader,
+    PickReport, PickSegment, PlanKind, PlanRequest, PlanStatus, PlanWaypoint, SequencerEvent,
     SequencerEventKind, SequencerState, VisionStatus,
 };
 use kiste_interfaces::{
@@ -751,6 +753,17 @@ impl Sequencer {
         self.request_plan(now, Some(g));
     }
 
+    /// The operator answered `help` by taking parcels out by hand: the failures in a row
+    /// start over, and a fresh scan shows what is left.
+    fn cleared_by_hand(&mut self, help: &HelpRequest, now: u64) {
+        tracing::info!(help = help.request_id, "operator cleared parcels by hand");
+        self.counters.failures_in_row = 0;
+        self.empty_help = None;
+        self.empty_answer = None;
+        self.event(SequencerEventKind::ClearedByHand, PickFailure::None, now);
+        self.go_scan(now);
+    }
+
     fn job_done(&mut self, now: u64) {
         self.set_phase(Phase::Done, now);
         self.event(SequencerEventKind::JobDone, PickFailure::None, now);
@@ -1021,7 +1034,9 @@ impl Sequencer {
             }
             Phase::WaitingForOperator { help, since_ns } => {
                 if let Some(g) = self.operator.take() {
-                    if finite_pose(&g) {
+                    if g.kind == GraspKind::ByHand as u32 {
+                        self.cleared_by_hand(&help, now);
+                    } else if finite_pose(&g) {
                         self.take_operator_grasp(&help, g, now);
                     } else {
                         tracing::warn!("operator grasp with a non-finite pose ignored");
@@ -1037,6 +1052,12 @@ impl Sequencer {
                 // (a refill may have come in meanwhile: then the new contents are unloaded
                 // as usual and the answer is dropped).
                 let answered = match (self.operator.take(), self.empty_help) {
+                    (Some(g), Some(help)) if g.kind == GraspKind::ByHand as u32 => {
+                        // What the sensors missed is out: look again (and ask again if
+                        // the container still looks empty).
+                        self.cleared_by_hand(&help, now);
+                        return;
+                    }
                     (Some(g), Some(help)) if finite_pose(&g) => {
                         self.empty_answer = Some((help, g));
                         true
@@ -1047,8 +1068,11 @@ impl Sequencer {
                     }
                     (None, _) => false,
                 };
-                if answered || now >= until_ns {
+                if answered || (now >= until_ns && !self.config.end_on_empty) {
                     self.go_scan(now);
+                } else if now >= until_ns {
+                    // Nobody pointed at anything: the container is empty.
+                    self.job_done(now);
                 }
             }
             Phase::Done | Phase::Failed => {}
@@ -1066,25 +1090,34 @@ impl Sequencer {
                 // Not a failed pick: the attempt never started.
                 self.attempt = None;
                 self.counters.attempts -= 1;
+                // The sensors may miss a parcel (in a wall's shadow a laser sees none of
+                // it: the soak of session 14 waited by such a container for half an hour,
+                // and the README cell with seed 8 ended "empty" with one parcel left): the
+                // operator, who sees into the container, is asked once while it looks
+                // empty — `NoGrasp` with no failures in a row — and may point at what is
+                // left. Unanswered, the job ends (`end_on_empty`, after `empty_confirm`) or
+                // the container is scanned again (after `empty_rescan_period`).
+                let ask = self.empty_help.is_none()
+                    && (!self.config.end_on_empty || self.config.empty_confirm > 0.0);
                 if let Some((help, g)) = self.empty_answer.take() {
                     // Still looks empty: the operator's grasp, with this scan.
                     self.take_operator_grasp(&help, g, now);
-                } else if self.config.end_on_empty {
+                } else if self.config.end_on_empty && !ask {
                     self.job_done(now);
                 } else {
-                    self.event(SequencerEventKind::JobDone, PickFailure::None, now);
-                    let until_ns = now + (self.config.empty_rescan_period * 1e9) as u64;
-                    // The sensors may miss a parcel (in a wall's shadow, a laser sees none
-                    // of it, and the soak of session 14 waited by such a container for
-                    // half an hour, the scene never refilling it): the operator, who sees
-                    // into the container, is asked once while it looks empty — `NoGrasp`
-                    // with no failures in a row — and may point at what is left.
-                    let asked = self.empty_help.is_none();
-                    if asked {
+                    let wait = if self.config.end_on_empty {
+                        self.config.empty_confirm
+                    } else {
+                        // Each empty spell ends a job of its own (a refill starts the next).
+                        self.event(SequencerEventKind::JobDone, PickFailure::None, now);
+                        self.config.empty_rescan_period
+                    };
+                    if ask {
                         self.empty_help = Some(self.send_help(PickFailure::NoGrasp, 0, now));
                     }
+                    let until_ns = now + (wait * 1e9) as u64;
                     self.set_phase(Phase::EmptyWait { until_ns }, now);
-                    if asked {
+                    if ask {
                         self.event(SequencerEventKind::HelpRequested, PickFailure::NoGrasp, now);
                     }
                 }

@@ -2,8 +2,8 @@
 //! planner, motion generator, robot, operator) is played by the test.
 
 use kiste_interfaces::picking::{
-    GraspCandidate, GraspListHeader, HelpRequest, PickFailure, PickPlanHeader, PickReport,
-    PickSegment, PlanKind, PlanRequest, PlanStatus, PlanWaypoint, SequencerEvent,
+    GraspCandidate, GraspKind, GraspListHeader, HelpRequest, PickFailure, PickPlanHeader,
+    PickReport, PickSegment, PlanKind, PlanRequest, PlanStatus, PlanWaypoint, SequencerEvent,
     SequencerEventKind, SequencerState, VisionStatus,
 };
 use kiste_interfaces::{
@@ -625,10 +625,14 @@ fn a_scan_sweep_takes_a_frame_at_each_pose_and_plans_from_the_last() {
 
 #[test]
 fn empty_container_ends_the_job() {
-    let mut c = Cell::new(config());
+    let mut c = Cell::new(SequencerConfig {
+        empty_confirm: 0.0,
+        ..config()
+    });
     c.reach_scan();
     c.vision(VisionStatus::EmptyContainer, 0);
     assert_eq!(c.seq.state(), SequencerState::Done);
+    assert!(c.help.is_empty(), "empty_confirm 0: nobody is asked");
     assert!(c.seq.finished());
     assert!(c.picks.is_empty(), "an empty container is no failed pick");
     assert!(
@@ -641,7 +645,60 @@ fn empty_container_ends_the_job() {
     c.step(60 * S);
     assert_eq!(c.events.len(), n);
     assert_eq!(c.scans.len(), 1);
-    // (Without end_on_empty: the next test.)
+    // (Without end_on_empty: the next tests.)
+}
+
+#[test]
+fn an_empty_looking_container_ends_the_job_once_the_operator_had_time_to_point() {
+    let mut c = Cell::new(SequencerConfig {
+        empty_confirm: 10.0,
+        ..config()
+    });
+    c.reach_scan();
+    c.vision(VisionStatus::EmptyContainer, 0);
+    // Asked whether anything is left, and waiting for the answer.
+    assert_eq!(c.seq.state(), SequencerState::Idle);
+    assert_eq!(c.help.len(), 1);
+    assert_eq!(
+        (c.help[0].reason, c.help[0].failures),
+        (PickFailure::NoGrasp as u32, 0)
+    );
+    let job_done = |c: &Cell| {
+        c.events
+            .iter()
+            .filter(|e| e.kind == SequencerEventKind::JobDone as u32)
+            .count()
+    };
+    assert_eq!(job_done(&c), 0);
+    // The operator points at a parcel the scan missed: a fresh scan, still empty, and the
+    // operator's grasp is planned.
+    c.step(3 * S);
+    let mut grasp = GraspCandidate {
+        id: 91,
+        ..GraspCandidate::default()
+    };
+    grasp.pose.x = 1.6;
+    c.point_at(&grasp);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 2);
+    c.vision(VisionStatus::EmptyContainer, 0);
+    assert_eq!(c.seq.state(), SequencerState::Planning);
+    let r = *c.requests.last().unwrap();
+    assert_eq!((r.grasp_given, r.grasp), (1, grasp));
+    // Refused; the next empty-looking scan asks again, and nobody answering within
+    // `empty_confirm` ends the job.
+    c.plan(PlanStatus::NoPath, 0, &[]);
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), 3);
+    c.vision(VisionStatus::EmptyContainer, 0);
+    assert_eq!(c.help.len(), 2);
+    c.step(9 * S);
+    assert_eq!(c.seq.state(), SequencerState::Idle);
+    c.step(S + 100 * MS);
+    assert_eq!(c.seq.state(), SequencerState::Done);
+    assert!(c.seq.finished());
+    assert_eq!(job_done(&c), 1);
+    assert_eq!(c.scans.len(), 3, "no scan while waiting for the answer");
 }
 
 #[test]
@@ -704,6 +761,61 @@ fn an_empty_looking_container_asks_the_operator_once_and_plans_a_grasp_pointed_a
     c.ranked(&v, 2);
     let r = *c.requests.last().unwrap();
     assert_eq!(r.grasp_given, 0, "{r:?}");
+}
+
+#[test]
+fn parcels_cleared_by_hand_start_the_failures_over_with_a_fresh_scan() {
+    let mut c = Cell::new(config());
+    c.reach_scan();
+    let fail_three_times = |c: &mut Cell| {
+        for _ in 0..3 {
+            let v = c.vision(VisionStatus::Ok, 4);
+            c.ranked(&v, 2);
+            c.plan(PlanStatus::NoPath, 0, &[]);
+            if c.seq.state() == SequencerState::ToScanPose {
+                c.step(400 * MS);
+            }
+        }
+    };
+    fail_three_times(&mut c);
+    assert_eq!(c.seq.state(), SequencerState::WaitingForOperator);
+    assert_eq!(c.help.len(), 1);
+    // The operator takes the parcel that blocks the pile out by hand.
+    let scans = c.scans.len();
+    let requests = c.requests.len();
+    c.point_at(&GraspCandidate {
+        id: 34,
+        kind: GraspKind::ByHand as u32,
+        ..GraspCandidate::default()
+    });
+    assert!(
+        c.events
+            .iter()
+            .any(|e| e.kind == SequencerEventKind::ClearedByHand as u32)
+    );
+    c.step(400 * MS);
+    assert_eq!(c.scans.len(), scans + 1, "a fresh scan");
+    assert_eq!(
+        c.requests.len(),
+        requests,
+        "nothing planned from the answer"
+    );
+    // Three failures again before the next request for help (not one).
+    let v = c.vision(VisionStatus::Ok, 4);
+    c.ranked(&v, 2);
+    c.plan(PlanStatus::NoPath, 0, &[]);
+    assert_ne!(c.seq.state(), SequencerState::WaitingForOperator);
+    c.step(400 * MS);
+    let v = c.vision(VisionStatus::Ok, 4);
+    c.ranked(&v, 2);
+    c.plan(PlanStatus::NoPath, 0, &[]);
+    c.step(400 * MS);
+    assert_eq!(c.help.len(), 1);
+    let v = c.vision(VisionStatus::Ok, 4);
+    c.ranked(&v, 2);
+    c.plan(PlanStatus::NoPath, 0, &[]);
+    assert_eq!(c.seq.state(), SequencerState::WaitingForOperator);
+    assert_eq!(c.help.len(), 2);
 }
 
 #[test]
@@ -1317,6 +1429,7 @@ fn config_errors_name_the_field() {
         "scan_sweep[1][3]"
     );
     assert_eq!(field(&|c| c.max_failures = 0), "max_failures");
+    assert_eq!(field(&|c| c.empty_confirm = -1.0), "empty_confirm");
     assert_eq!(field(&|c| c.speed_scale = 1.5), "speed_scale");
     assert_eq!(field(&|c| c.vacuum_build_up = 0.0), "vacuum_build_up");
     assert_eq!(field(&|c| c.timeouts.plan = 1.0), "timeouts.plan");

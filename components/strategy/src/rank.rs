@@ -330,11 +330,12 @@ impl Strategy {
     }
 
     /// The grasp pose's rotations to try: a round suction cup is symmetric about its axis,
-    /// a two-finger gripper under a half turn.
+    /// a two-finger gripper under a half turn; an operator's "cleared by hand" is no grasp.
     fn rotations(&self, kind: GraspKind) -> impl Iterator<Item = UnitQuaternion<f64>> {
         let n = match kind {
             GraspKind::Suction => self.config.suction_yaw_samples,
             GraspKind::TwoFinger => 2,
+            GraspKind::ByHand => 0,
         };
         (0..n).map(move |k| {
             UnitQuaternion::from_axis_angle(&Vector3::z_axis(), TAU * f64::from(k) / f64::from(n))
