@@ -333,10 +333,9 @@ impl CellObserver {
                 _ => String::new(),
             },
             match (self.job_done.is_some(), self.parcels_left) {
-                (true, Some(0)) => " (container empty)".to_string(),
+                (true, Some(0) | None) => " (container empty)".to_string(),
                 (true, Some(n)) =>
                     format!(" (the container looked empty, but {n} parcels are left in the scene)"),
-                (true, None) => " (container empty)".to_string(),
                 (false, Some(n)) => format!(" ({n} parcels left in the scene)"),
                 (false, None) => String::new(),
             },

@@ -400,12 +400,8 @@ impl Component for OperatorSimComponent {
             coverage: 1.0,
             ..GraspCandidate::default()
         };
-        // A failed write is counted by the port; the sequencer asks again after its timeout.
-        let _ = self.grasp.write(grasp);
+        self.answer(help, grasp);
         self.tried.push(offer.parcel);
-        self.answered = help.request_id;
-        self.pending = None;
-        self.answers += 1;
         Ok(())
     }
 
@@ -427,23 +423,32 @@ impl OperatorSimComponent {
             parcel,
             "operator takes parcel {parcel} out by hand (pointing did not help)"
         );
-        // Failed writes are counted by the ports; the sequencer asks again after its timeout.
+        // A failed write is counted by the port; the sequencer asks again after its timeout.
         let _ = self.take.write(HandRemoval {
             stamp_ns: now_ns,
             request_id: help.request_id,
             parcel,
             reserved: 0,
         });
-        let _ = self.grasp.write(GraspCandidate {
-            id: parcel,
-            kind: GraspKind::ByHand as u32,
-            ..GraspCandidate::default()
-        });
+        self.answer(
+            help,
+            GraspCandidate {
+                id: parcel,
+                kind: GraspKind::ByHand as u32,
+                ..GraspCandidate::default()
+            },
+        );
         self.tried.clear();
+        self.by_hand += 1;
+    }
+
+    /// Writes `grasp` as the answer to `help`; the request is done.
+    fn answer(&mut self, help: HelpRequest, grasp: GraspCandidate) {
+        // A failed write is counted by the port; the sequencer asks again after its timeout.
+        let _ = self.grasp.write(grasp);
         self.answered = help.request_id;
         self.pending = None;
         self.answers += 1;
-        self.by_hand += 1;
     }
 }
 

@@ -179,8 +179,9 @@ enum Phase {
         help: HelpRequest,
         since_ns: u64,
     },
-    /// The container looked empty (refill mode): rescan at `until_ns`; the operator was
-    /// asked whether anything is left (`Sequencer::empty_help`).
+    /// The container looked empty and the operator was asked whether anything is left
+    /// (`Sequencer::empty_help`): at `until_ns` the job ends (`end_on_empty`) or the container
+    /// is scanned again.
     EmptyWait {
         until_ns: u64,
     },
