@@ -7,17 +7,21 @@
 //! went wrong with it.
 
 use std::path::Path;
+use std::time::{Duration, Instant};
 
-use kiste_collision_model::build_contents;
 use kiste_collision_model::component::CollisionModelConfig;
+use kiste_collision_model::{CellGeometry, build_contents};
 use kiste_deployer::diagnostic::{Report, SourceText};
-use kiste_interfaces::picking::CollisionSnapshotHeader;
+use kiste_interfaces::picking::{CollisionSnapshotHeader, GraspCandidate, GraspKind};
+use kiste_planner::bench::true_scene_contact_in;
 use kiste_planner::component::PlannerConfig;
 use kiste_planner::pick::PickPlanner;
 use kiste_scene::component::pose_to_msg;
 use kiste_scene::{ContainerGeometry, Scene};
 use kiste_sensors::RangeSensorConfig;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
 
 const DEPLOYMENT: &str = "configs/parcel-cell.ron";
 
@@ -134,4 +138,97 @@ fn a_parcel_another_leans_on_is_not_lifted_from_anywhere_on_its_top() {
             estimate.above.iter().map(|&i| boxes[i]).collect::<Vec<_>>()
         );
     }
+}
+
+/// Suction grasps on a grid over the most upward face of parcel `index`, at least `inset`
+/// inside its edges, the cup's axis tilted by `tilt` (rad) from that face's inward normal
+/// towards world +x (vision's fit of a narrow face can be off by degrees).
+fn grasps_on_upward_face(
+    scene: &Scene,
+    index: usize,
+    inset: f64,
+    tilt: f64,
+) -> Vec<Isometry3<f64>> {
+    let parcel = &scene.parcels()[index];
+    let r = parcel.pose.rotation;
+    let up = (0..3)
+        .max_by(|&a, &b| {
+            (r * Vector3::ith(a, 1.0))
+                .z
+                .abs()
+                .total_cmp(&(r * Vector3::ith(b, 1.0)).z.abs())
+        })
+        .unwrap();
+    let sign = (r * Vector3::ith(up, 1.0)).z.signum();
+    let (u, v) = ((up + 1) % 3, (up + 2) % 3);
+    let half = parcel.size / 2.0;
+    let axis = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), tilt)
+        * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let mut out = Vec::new();
+    for i in -2..=2 {
+        for j in -2..=2 {
+            let mut local = Vector3::zeros();
+            local[up] = sign * half[up];
+            local[u] = (half[u] - inset) * i as f64 / 2.0;
+            local[v] = (half[v] - inset) * j as f64 / 2.0;
+            let p = parcel.pose * Point3::from(local);
+            out.push(Isometry3::from_parts(Translation3::from(p.coords), axis));
+        }
+    }
+    out
+}
+
+#[test]
+fn a_parcel_flush_against_a_wall_gripped_off_its_centre_is_lifted_off_the_wall() {
+    let scene_file = "configs/scenes/seed11-flush-against-the-back-wall.ron";
+    let (planner, scene, _) = planner_on(scene_file);
+    // [1] stands on its side, its top 13 cm wide, flush against the back wall at x 2.6.
+    let far = scene.parcels()[1]
+        .corners()
+        .iter()
+        .map(|c| c.x)
+        .fold(f64::MIN, f64::max);
+    assert!(far > 2.59, "{scene_file}: [1] reaches x {far:.3}");
+    let truth = CellGeometry::from_scene(&scene).unwrap();
+    // The grasp vision and the strategy gave it (9 cm off its centre, the axis 6° off the
+    // face's normal), and grasps over its top with the axis on the normal or 6° off: each
+    // pick planned replays free against the true scene (the true parcel held at the cup).
+    let seen = Isometry3::from_parts(
+        Translation3::new(2.300, -0.461, 0.367),
+        UnitQuaternion::rotation_between(&Vector3::z(), &Vector3::new(0.104, 0.035, -0.994))
+            .unwrap(),
+    );
+    let mut grasps = vec![seen];
+    for tilt in [0.0, 0.105] {
+        grasps.extend(
+            grasps_on_upward_face(&scene, 1, 0.04, tilt)
+                .into_iter()
+                .step_by(6),
+        );
+    }
+    let scan = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut planned = 0;
+    for (k, g) in grasps.iter().enumerate() {
+        let candidate = GraspCandidate {
+            id: k as u32,
+            kind: GraspKind::Suction as u32,
+            pose: pose_to_msg(g),
+            coverage: 1.0,
+            ..GraspCandidate::default()
+        };
+        let deadline = Instant::now() + Duration::from_secs(5);
+        let Ok(plan) = planner.plan(&scan, &[candidate], deadline, &mut rng) else {
+            continue;
+        };
+        planned += 1;
+        let contact = true_scene_contact_in(&planner, &scene, &truth, 1, &plan);
+        assert!(
+            contact.is_none(),
+            "{scene_file}: gripped at {:.3?}: {}",
+            g.translation.vector,
+            contact.unwrap_or_default()
+        );
+    }
+    assert!(planned >= 3, "{planned} of {} grasps planned", grasps.len());
 }

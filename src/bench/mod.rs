@@ -7,6 +7,7 @@ pub(crate) mod loop_bench;
 mod planner;
 mod reach;
 mod trajectory;
+mod unload;
 mod vision;
 
 /// Dispatches `kiste bench SUBCOMMAND`.
@@ -21,9 +22,10 @@ pub fn run(args: &[String]) -> i32 {
         Some("trajectory") => trajectory::run(&args[1..]),
         Some("planner") => planner::run(&args[1..]),
         Some("reach") => reach::run(&args[1..]),
+        Some("unload") => unload::run(&args[1..]),
         _ => {
             eprintln!(
-                "usage: kiste bench (ipc | loop | trajectory | vision | cell | planner | reach | collision) [OPTIONS]"
+                "usage: kiste bench (ipc | loop | trajectory | vision | cell | planner | reach | collision | unload) [OPTIONS]"
             );
             2
         }

@@ -15,8 +15,9 @@
 //! the centre with nothing over it: a person points at the part of a face they can see from
 //! above, not under the parcel leaning over it.
 
+use kiste_interfaces::picking::{GraspCandidate, GraspKind};
 use kiste_interfaces::{ParcelPose, parcel_flags};
-use kiste_scene::component::pose_from_msg;
+use kiste_scene::component::{pose_from_msg, pose_to_msg};
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 
 /// How high the space that must be free reaches above the parcel, m (anything higher than
@@ -50,6 +51,20 @@ pub struct Offer {
     pub tilt: f64,
     /// Whether another parcel reaches into the space it sweeps when lifted straight up.
     pub covered: bool,
+}
+
+impl Offer {
+    /// The grasp the operator answers with: a suction grasp at [`Offer::grasp`], its id the
+    /// parcel's (the operator has no candidate list to number it in).
+    pub fn candidate(&self) -> GraspCandidate {
+        GraspCandidate {
+            id: self.parcel,
+            kind: GraspKind::Suction as u32,
+            pose: pose_to_msg(&self.grasp),
+            coverage: 1.0,
+            ..GraspCandidate::default()
+        }
+    }
 }
 
 /// One parcel as a box.

@@ -33,7 +33,7 @@ use kiste_realtime::{
     Activity, Component, ComponentError, ConfigError, Context, Input, Output, Ports, Read,
     SliceInput,
 };
-use kiste_scene::component::{apply_pile_state, pose_to_msg};
+use kiste_scene::component::apply_pile_state;
 use kiste_scene::{CellDescription, Contents, ParcelId, Scene};
 use serde::{Deserialize, Serialize};
 
@@ -190,7 +190,7 @@ impl OperatorSimConfig {
 
 /// A parcel that rose more than this with a rehearsed lift rode along on it, m (one leaning
 /// on the lifted parcel's edge slides off and ends lower).
-const CARRIED: f64 = 0.05;
+pub const CARRIED: f64 = 0.05;
 
 /// The true pile, in the cell's static geometry, on which lifts are rehearsed.
 struct Rehearsal {
@@ -393,14 +393,7 @@ impl Component for OperatorSimComponent {
                 ""
             }
         );
-        let grasp = GraspCandidate {
-            id: offer.parcel,
-            kind: GraspKind::Suction as u32,
-            pose: pose_to_msg(&offer.grasp),
-            coverage: 1.0,
-            ..GraspCandidate::default()
-        };
-        self.answer(help, grasp);
+        self.answer(help, offer.candidate());
         self.tried.push(offer.parcel);
         Ok(())
     }

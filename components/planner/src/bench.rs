@@ -523,6 +523,18 @@ pub fn run_bench_in(
     Ok((report, plans))
 }
 
+/// The names of a plan's seven parts, in [`PickPlan::waypoint_parts`] order (see
+/// [`PartTimes`]).
+pub const PART_NAMES: [&str; 7] = [
+    "approach",
+    "straight approach",
+    "lift",
+    "transfer",
+    "place",
+    "straight retreat",
+    "retreat",
+];
+
 /// Replays `plan` against the true scene: the parcels as they lie (the grasped one `parcel`
 /// index excepted), the arm and gripper on every edge, the true grasped parcel held at the cup
 /// on the transfer (the cup may touch it on the final approach: that part is checked with the
@@ -534,15 +546,25 @@ pub fn true_scene_contact(
     parcel: usize,
     plan: &PickPlan,
 ) -> Option<String> {
-    let planner = &world.planner;
+    true_scene_contact_in(&world.planner, &world.scene, cell, parcel, plan)
+}
+
+/// [`true_scene_contact`] of `planner`'s `plan` in `scene` (its static cell `cell`), the
+/// grasped parcel at index `parcel` of the scene's parcels.
+pub fn true_scene_contact_in(
+    planner: &PickPlanner,
+    scene: &Scene,
+    cell: &CellGeometry,
+    parcel: usize,
+    plan: &PickPlan,
+) -> Option<String> {
     let robot = planner.robot();
-    let grasped = &world.scene.parcels()[parcel];
+    let grasped = &scene.parcels()[parcel];
     let mut all = CollisionWorld::new(cell.clone());
-    all.set_scene(&world.scene);
+    all.set_scene(scene);
     let mut others = CollisionWorld::new(cell.clone());
     others.set_parcels(
-        world
-            .scene
+        scene
             .parcels()
             .iter()
             .filter(|p| p.id != grasped.id)
@@ -577,9 +599,16 @@ pub fn true_scene_contact(
         if let Ok(Some((t, c))) =
             robot.first_collision_on_segment(w, &wps[i].position, &wps[i + 1].position, step, &q)
         {
-            let name = PickSegment::from_u32(seg).map_or("?", |s| s.as_str());
+            let part = plan
+                .waypoint_parts
+                .get(i + 1)
+                .and_then(|&k| PART_NAMES.get(k))
+                .unwrap_or(&"?");
+            let (a, b) = (&wps[i].position, &wps[i + 1].position);
+            let q: Joints = std::array::from_fn(|j| a[j] + t * (b[j] - a[j]));
+            let rise = robot.tcp(&q).translation.z - grasp.translation.z;
             return Some(format!(
-                "{name} edge {i} at {t:.2}: {}",
+                "{part} (edge {i} at {t:.2}, the TCP {rise:+.2} m above the grasp): {}",
                 robot.describe(w, &c)
             ));
         }

@@ -284,6 +284,11 @@ impl ExecutionModel {
         q
     }
 
+    /// The generator's cycle, s.
+    pub fn cycle_time(&self) -> f64 {
+        self.cycle_time
+    }
+
     /// The speed scale the runs are checked at.
     pub fn speed_scale(&self) -> f64 {
         self.speed_scale
@@ -410,6 +415,47 @@ impl ExecutionModel {
         for cycle in 1..=cycles {
             match follower.update().state {
                 MotionState::Done => return Ok(cycle as f64 * self.cycle_time),
+                MotionState::Moving => {}
+                s => return Err(format!("the follower stopped on its own ({s:?})")),
+            }
+        }
+        Err(format!("not done within {MAX_RUN_S} s"))
+    }
+
+    /// The positions the generator commands, one per cycle, from rest at `start` through
+    /// `waypoints` in `mode` to rest at the last one: the motion the robot is asked to run
+    /// (an offline replay checks it against the true scene, `kiste bench unload`). `Err` as
+    /// [`Self::run_time`].
+    ///
+    /// ```
+    /// use kiste_motion_generator::follower::PathMode;
+    /// use kiste_planner::execution::ExecutionModel;
+    ///
+    /// let model = ExecutionModel::default();
+    /// let start = [0.0, -1.5, 1.5, 0.0, 1.0, 0.0];
+    /// let goal = [1.0, -1.5, 1.5, 0.0, 1.0, 0.0];
+    /// let q = model.setpoints(&start, &[goal], PathMode::StopAtEach).unwrap();
+    /// let t = model.run_time(&start, &[goal], PathMode::StopAtEach).unwrap();
+    /// assert_eq!(q.len(), (t / 0.012).round() as usize);
+    /// assert!((q[q.len() - 1][0] - 1.0).abs() < 1e-9);
+    /// ```
+    pub fn setpoints(
+        &self,
+        start: &Joints,
+        waypoints: &[Joints],
+        mode: PathMode,
+    ) -> Result<Vec<Joints>, String> {
+        let mut out = Vec::new();
+        if waypoints.is_empty() {
+            return Ok(out);
+        }
+        let mut follower = self.follower(start, waypoints, mode)?;
+        let cycles = (MAX_RUN_S / self.cycle_time) as usize;
+        for _ in 1..=cycles {
+            let sp = *follower.update();
+            out.push(sp.position);
+            match sp.state {
+                MotionState::Done => return Ok(out),
                 MotionState::Moving => {}
                 s => return Err(format!("the follower stopped on its own ({s:?})")),
             }

@@ -696,6 +696,11 @@ impl StateValidity for AwayFromWalls<'_> {
     }
 }
 
+/// How much further than the collision model's wall clearance a parcel's seen top may end
+/// from a wall it is flush against, m: the top's edge falls on a leaf's edge, and the noise
+/// thins the points near the clearance.
+const SEEN_EDGE: f64 = 0.01;
+
 /// How far inside the container's walls a parcel estimated without a snapshot box under the
 /// grasp ends, m.
 const INSIDE_MARGIN: f64 = 0.005;
@@ -966,6 +971,12 @@ impl PickPlanner {
         Ok(())
     }
 
+    /// The snapshot's contents boxes (container frame), as the held-parcel estimates see
+    /// them.
+    pub fn snapshot_boxes(&self) -> &[CollisionBox] {
+        &self.boxes
+    }
+
     /// Sets the contents boxes directly (container frame, trusted).
     pub fn set_snapshot_boxes(&mut self, boxes: &[CollisionBox]) {
         self.world.set_contents_boxes(boxes);
@@ -1219,6 +1230,8 @@ impl PickPlanner {
         let mut above = Vec::new();
         let mut taller = Vec::new();
         let mut lower = Vec::new();
+        // The face's boxes for the wall estimate (see `wall_top` below).
+        let mut wall_face = Vec::new();
         let (lo, hi) = match seed {
             None => {
                 // No box of the snapshot holds the face (a top in the sensor's shadow by a
@@ -1277,6 +1290,19 @@ impl PickPlanner {
                 // Stay within the largest footprint around the grasp point.
                 own.extend(flood_fill(&self.boxes, &mut member, vec![i], |b| {
                     on_face(b, [hx, hy])
+                }));
+                // The face for the walls: its boxes on the fitted plane or level with the
+                // seed, as far as a face holding the grasp point can reach (see `wall_top`).
+                let mut in_wall_face = vec![false; self.boxes.len()];
+                in_wall_face[i] = true;
+                wall_face.push(i);
+                wall_face.extend(flood_fill(&self.boxes, &mut in_wall_face, vec![i], |b| {
+                    let level = (b.max[2] - sb.max[2]).abs() <= tol;
+                    (level || top_off(b).abs() <= tol)
+                        && b.max[0] > g.x - 2.0 * hx
+                        && b.min[0] < g.x + 2.0 * hx
+                        && b.max[1] > g.y - 2.0 * hy
+                        && b.min[1] < g.y + 2.0 * hy
                 }));
                 let (lo, hi) = own.iter().map(|&k| &self.boxes[k]).fold(
                     ([sb.min[0], sb.min[1]], [sb.max[0], sb.max[1]]),
@@ -1516,9 +1542,59 @@ impl PickPlanner {
         // It lies in the container: grown into a wall, the body of a parcel leaning on that
         // wall started every lift in it, and the last parcels of the soak's third container
         // were never lifted. The grown top is cut to the container's inside.
+        //
+        // The top it grows is the flat top found, or more where the face goes on towards a
+        // wall. The flat top is cut to half the largest footprint on each side of the grasp
+        // (further, it would run into level neighbours), but a parcel gripped off its centre
+        // reaches further than that on one side: a parcel standing on its side flush against
+        // the back wall, 0.41 m long, gripped 9 cm off its centre, reached 30 cm from the
+        // grasp to the wall, the estimate 22.5 + 3.6 cm; no lift moved it off the wall
+        // first, and lifted straight up it met the wall 12 cm up (seed 11 of the hour's
+        // soak, reproduced by `kiste bench unload`). Its face's normal, fitted on a 13 cm
+        // wide top, was also 6° off, and against that plane the level top's far part lay
+        // more than the tolerance below it. So for the walls the face is followed on the
+        // fitted plane or level with the grasped box, up to the whole largest footprint from
+        // the grasp; where what it finds spans no more than the largest footprint it is taken
+        // whole (one parcel), else the largest footprint's span with the grasp, at the end
+        // nearer a wall (the wall is what the estimate is for).
+        let wall_top = if wall_face.is_empty() {
+            top
+        } else {
+            let (mut lo, mut hi) = wall_face.iter().map(|&k| &self.boxes[k]).fold(
+                ([f64::MAX; 2], [f64::MIN; 2]),
+                |(lo, hi), b| {
+                    (
+                        [lo[0].min(b.min[0]), lo[1].min(b.min[1])],
+                        [hi[0].max(b.max[0]), hi[1].max(b.max[1])],
+                    )
+                },
+            );
+            let (gp, span, inside) = ([g.x, g.y], [2.0 * hx, 2.0 * hy], [ix, iy]);
+            for k in 0..2 {
+                lo[k] = lo[k].max(gp[k] - span[k]).max(-inside[k]).min(gp[k]);
+                hi[k] = hi[k].min(gp[k] + span[k]).min(inside[k]).max(gp[k]);
+                if hi[k] - lo[k] > span[k] {
+                    if inside[k] - hi[k] <= lo[k] + inside[k] {
+                        lo[k] = hi[k] - span[k];
+                    } else {
+                        hi[k] = lo[k] + span[k];
+                    }
+                }
+            }
+            let wider = (0..2).any(|k| lo[k] < bounds.0[k] - 1e-6 || hi[k] > bounds.1[k] + 1e-6);
+            if wider {
+                Rectangle::aligned(
+                    [lo[0].min(bounds.0[0]), lo[1].min(bounds.0[1])],
+                    [hi[0].max(bounds.1[0]), hi[1].max(bounds.1[1])],
+                )
+            } else {
+                top
+            }
+        };
         let up = container.rotation.inverse() * (grasp.rotation * -Vector3::z());
         let spread = height * (1.0 - up.z.clamp(-1.0, 1.0).powi(2)).sqrt();
         let body = {
+            let top = wall_top;
             let (sin, cos) = top.angle.sin_cos();
             let half = [top.half[0] + spread, top.half[1] + spread];
             let inside = ([-ix, -iy], [ix, iy]);
@@ -2065,11 +2141,15 @@ impl PickPlanner {
         // against the front wall, its top's edge 5 cm from it, 0.73 m up). So it is first
         // moved away from those walls by the clearance and 1 cm more (1 cm up too), checked
         // as seen, and lifted from there as reaching the walls.
-        let away = self.away_from_walls(&grasp, &est.wall_reach, p.wall_clearance);
+        // The seen top may end a little short of the clearance (a leaf's edge, the noise),
+        // so it counts with `SEEN_EDGE` more: a parcel flush against the back wall, its top
+        // seen to 3 cm from the wall, was lifted straight up into it.
+        let reach_clearance = p.wall_clearance + SEEN_EDGE;
+        let away = self.away_from_walls(&grasp, &est.wall_reach, reach_clearance);
         let lifting_away = away.map(|(direction, distance)| {
             let grown = HeldParcel {
                 size: est.lift_static.size
-                    + Vector3::new(2.0 * p.wall_clearance, 2.0 * p.wall_clearance, 0.0),
+                    + Vector3::new(2.0 * reach_clearance, 2.0 * reach_clearance, 0.0),
                 ..est.lift_static
             };
             let walls = AwayFromWalls {

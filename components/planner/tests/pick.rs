@@ -821,8 +821,16 @@ fn a_parcel_seen_within_the_wall_clearance_is_moved_off_the_wall_before_it_is_li
         off > 0.025 - 0.01 + 0.01 - 1e-3,
         "moved {off:.4} m off the wall: {lift:?}"
     );
-    // Without a clearance the parcel 1 cm from the wall goes straight up too.
-    let (lift, x) = plan_at(0.59, PickParams::default());
+    // Without a clearance (no points near the wall taken for the wall's), a top seen to 1 cm
+    // from the wall — more than the centimetre a seen top may end short of the parcel's
+    // edge — goes straight up too.
+    let (lift, x) = plan_at(
+        0.59,
+        PickParams {
+            wall_clearance: 0.0,
+            ..PickParams::default()
+        },
+    );
     assert!(lift.iter().all(|t| (t.x - x).abs() < 1e-3), "{lift:?}");
 }
 
