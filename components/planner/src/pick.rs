@@ -623,18 +623,27 @@ impl<A: StateValidity, B: StateValidity> StateValidity for Both<'_, A, B> {
 }
 
 /// A straight motion's check: `inner`, and the TCP within `tolerance` of `line` (the TCP
-/// positions of the motion's dense waypoints, from its start): a run through fewer of them
-/// may be blended or stopped at, where it stays as close to the line as the dense one.
+/// positions of the motion's dense waypoints, from its start) and not below `lowest`: a run
+/// through fewer of them may be blended or stopped at, where it stays as close to the line
+/// as the dense one.
 struct NearLine<'a> {
     inner: &'a dyn StateValidity,
     robot: &'a RobotCollider,
     line: Vec<Vector3<f64>>,
     tolerance: f64,
+    /// The lowest the TCP may go (world z, m; `NEG_INFINITY`: no floor).
+    lowest: f64,
 }
+
+/// How far a lift's TCP may sink below the grasp on its way up, m.
+const LIFT_SINK: f64 = 0.001;
 
 impl NearLine<'_> {
     fn on_line(&self, q: &Joints) -> bool {
         let p = self.robot.tcp(q).translation.vector;
+        if p.z < self.lowest {
+            return false;
+        }
         let distance = |a: &Vector3<f64>, b: &Vector3<f64>| {
             let ab = b - a;
             let t = if ab.norm_squared() > 0.0 {
@@ -2527,14 +2536,26 @@ impl PickPlanner {
             }
             // A straight motion (parts 1, 2, 4, 5) stays near its line however sparsely it
             // is run.
+            let line: Vec<Vector3<f64>> = std::iter::once(&from)
+                .chain(run)
+                .map(|q| self.robot.tcp(q).translation.vector)
+                .collect();
+            // The lift never sinks below the grasp: its check leaves out the boxes under the
+            // parcel (lifted, it moves away from them), so a blended lift that dips presses
+            // the parcel into what it stands on unseen (measured: off a wall 3.5 cm sideways
+            // and 1 cm up, blended into the rise, the TCP sank 6 mm and the held parcel
+            // pushed the one under it down; `kiste bench unload`, seeds 13 and 14).
+            let lowest = if k == 2 {
+                line[0].z - LIFT_SINK
+            } else {
+                f64::NEG_INFINITY
+            };
             let near_line = NearLine {
                 inner: validity,
                 robot: &self.robot,
-                line: std::iter::once(&from)
-                    .chain(run)
-                    .map(|q| self.robot.tcp(q).translation.vector)
-                    .collect(),
+                line,
                 tolerance: p.straight_tolerance,
+                lowest,
             };
             let validity: &dyn StateValidity = if matches!(k, 1 | 2 | 4 | 5) {
                 &near_line
