@@ -1358,8 +1358,18 @@ impl PickPlanner {
                 if guard > 0.0 {
                     let mut face = own.clone();
                     let mut in_face = member.clone();
+                    // On the fitted plane or level with the grasped box: a normal fitted
+                    // degrees off leaves the level face's far part out of the plane's
+                    // tolerance, and a neighbour resting there unseen (a grasp 15 cm off a
+                    // level top's centre, fitted 6.7° tilted, lifted the parcel into the one
+                    // lying on its far part 0.31 m up; `kiste bench unload`, seed 10).
                     face.extend(flood_fill(&self.boxes, &mut in_face, own.clone(), |b| {
                         on_face(b, [2.0 * hx, 2.0 * hy])
+                            || ((b.max[2] - sb.max[2]).abs() <= tol
+                                && b.max[0] > g.x - 2.0 * hx
+                                && b.min[0] < g.x + 2.0 * hx
+                                && b.max[1] > g.y - 2.0 * hy
+                                && b.min[1] < g.y + 2.0 * hy)
                     }));
                     let least = p.resting_height.unwrap_or(0.0).max(tol);
                     let close = |a: &CollisionBox, b: &CollisionBox, d: f64| {
