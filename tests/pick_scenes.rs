@@ -232,3 +232,76 @@ fn a_parcel_flush_against_a_wall_gripped_off_its_centre_is_lifted_off_the_wall()
     }
     assert!(planned >= 3, "{planned} of {} grasps planned", grasps.len());
 }
+
+#[test]
+fn a_parcel_in_the_front_walls_shadow_pointed_at_by_the_operator_may_reach_the_wall() {
+    let scene_file = "configs/scenes/seed11-in-the-front-walls-shadow.ron";
+    let (planner, scene, _) = planner_on(scene_file);
+    let truth = CellGeometry::from_scene(&scene).unwrap();
+    let centre = Point3::new(1.577, 0.562, 0.283);
+    let (index, parcel) = scene
+        .parcels()
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            (a.1.pose.translation.vector - centre.coords)
+                .norm()
+                .total_cmp(&(b.1.pose.translation.vector - centre.coords).norm())
+        })
+        .unwrap();
+    let near = parcel
+        .corners()
+        .iter()
+        .map(|c| c.x)
+        .fold(f64::MAX, f64::min);
+    assert!(
+        near < 1.41,
+        "{scene_file}: the parcel's front at x {near:.3}"
+    );
+    // The operator's grasp: the top's centre, the cup straight down.
+    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let grasp = GraspCandidate {
+        id: parcel.id.0,
+        kind: GraspKind::Suction as u32,
+        pose: pose_to_msg(&Isometry3::from_parts(
+            Translation3::new(1.577, 0.562, 0.383),
+            down,
+        )),
+        coverage: 1.0,
+        ..GraspCandidate::default()
+    };
+    // The planner takes the parcel to possibly reach the front wall (its top seen only from
+    // 14 cm off the wall on, nothing at all seen in between): the lift moves it off the
+    // wall first, or is refused.
+    let collision: CollisionModelConfig = ron::from_str(&component_config("collision")).unwrap();
+    let g = kiste_scene::component::pose_from_msg(&grasp.pose).unwrap();
+    let reach = planner.estimate_parcel(&g).wall_reach;
+    let (c, half) = (g * reach.grip, reach.half_extents());
+    let front = (0..8)
+        .map(|k| {
+            let s = Vector3::new(
+                if k & 1 == 0 { -1.0 } else { 1.0 },
+                if k & 2 == 0 { -1.0 } else { 1.0 },
+                if k & 4 == 0 { -1.0 } else { 1.0 },
+            );
+            (c * Point3::from(half.component_mul(&s))).x
+        })
+        .fold(f64::MAX, f64::min);
+    let wall = scene.container().pose.translation.x - scene.container().inner_size.x / 2.0;
+    assert!(
+        front < wall + collision.hierarchy.wall_clearance + 0.01,
+        "{scene_file}: the parcel is estimated to end at x {front:.3}, the wall at {wall:.3}"
+    );
+    // Any pick planned for it replays free against the true scene.
+    let scan = planner.params().scan_pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    if let Ok(plan) = planner.plan_given(&scan, &grasp, deadline, &mut rng) {
+        let contact = true_scene_contact_in(&planner, &scene, &truth, index, &plan);
+        assert!(
+            contact.is_none(),
+            "{scene_file}: {}",
+            contact.unwrap_or_default()
+        );
+    }
+}

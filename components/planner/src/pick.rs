@@ -1589,6 +1589,35 @@ impl PickPlanner {
                 },
             );
             let (gp, span, inside) = ([g.x, g.y], [2.0 * hx, 2.0 * hy], [ix, iy]);
+            // Between the face's edge and a wall within the largest footprint, a strip in
+            // which the scan saw nothing at all (no box at any height) may hold the face's
+            // hidden part: the wall's shadow (the laser above the front edge sees no top
+            // within some 10 cm of the front wall below half the container's depth) or the
+            // points the wall clearance took. The face is taken to reach the wall there (an
+            // operator's grasp at the centre of a parcel flush against the front wall, its
+            // top seen from 14 cm off the wall on, was lifted straight up and met it 0.35 m
+            // up; `kiste bench unload`, seed 11). A strip with anything seen in it ends
+            // the face at its edge.
+            let seen_in = |k: usize, a: f64, b: f64, cross: (f64, f64)| {
+                let o = 1 - k;
+                self.boxes.iter().any(|x| {
+                    x.max[k] > a + 1e-3
+                        && x.min[k] < b - 1e-3
+                        && x.max[o] > cross.0
+                        && x.min[o] < cross.1
+                })
+            };
+            let (face_lo, face_hi) = (lo, hi);
+            for k in 0..2 {
+                let o = 1 - k;
+                let cross = (face_lo[o], face_hi[o]);
+                if inside[k] <= gp[k] + span[k] && !seen_in(k, face_hi[k], inside[k], cross) {
+                    hi[k] = inside[k];
+                }
+                if -inside[k] >= gp[k] - span[k] && !seen_in(k, -inside[k], face_lo[k], cross) {
+                    lo[k] = -inside[k];
+                }
+            }
             for k in 0..2 {
                 lo[k] = lo[k].max(gp[k] - span[k]).max(-inside[k]).min(gp[k]);
                 hi[k] = hi[k].min(gp[k] + span[k]).min(inside[k]).max(gp[k]);

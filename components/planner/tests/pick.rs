@@ -744,7 +744,7 @@ fn a_parcel_seen_within_the_wall_clearance_is_moved_off_the_wall_before_it_is_li
     let tilted_at = |x_max: f64, n: usize, inset: f64, slope: f64, params: PickParams| {
         let mut planner = kiste_planner::PickPlanner::for_cell(&desc, lance(), params).unwrap();
         let x = x_max - inset;
-        let boxes: Vec<CollisionBox> = (0..n)
+        let mut boxes: Vec<CollisionBox> = (0..n)
             .map(|i| {
                 let x0 = x_max - 0.02 * n as f64 + 0.02 * i as f64;
                 let high = if slope > 0.0 { x0 + 0.02 } else { x0 };
@@ -754,6 +754,12 @@ fn a_parcel_seen_within_the_wall_clearance_is_moved_off_the_wall_before_it_is_li
                 }
             })
             .collect();
+        // The floor between the top and the wall, seen (where nothing at all is seen, the
+        // top may go on to the wall unseen).
+        boxes.push(CollisionBox {
+            min: [x_max, -0.15, 0.02],
+            max: [0.6, 0.15, 0.035],
+        });
         planner.set_snapshot_boxes(&boxes);
         let container = *planner.world().container_pose();
         let normal = Vector3::new(-slope, 0.0, 1.0).normalize();
