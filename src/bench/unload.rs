@@ -112,9 +112,12 @@ struct Container {
     no_candidates: usize,
     /// Held parcels let go outside the drop-off (they fell back).
     dropped: usize,
-    /// Parcels left when the run stopped (vision saw an empty container, or nothing was left
-    /// to try).
+    /// Parcels left when the run stopped (vision saw an empty container, nothing was left
+    /// to try, or the attempts ran out).
     left: usize,
+    /// Scans taken: at most 20 per parcel (the cell would go on; a container that needs more
+    /// is reported as left).
+    attempts: usize,
     /// Picks that collided in the true scene.
     contacts: Vec<Contact>,
     seconds: f64,
@@ -517,9 +520,10 @@ fn unload(
     let scan_pose = cell.planner.params().scan_pose;
     let mut start = scan_pose;
     let (mut failures, mut sequence, mut tried) = (0u32, 0u64, Vec::<u32>::new());
-    // Enough for every parcel to fail max_failures times and be pointed at twice.
-    let max_attempts = out.parcels * (cell.max_failures as usize + 3) + 10;
+    // Enough for every parcel to fail max_failures times and be pointed at many times.
+    let max_attempts = out.parcels * 20 + 10;
     for _ in 0..max_attempts {
+        out.attempts += 1;
         if world.container_empty() {
             break;
         }
