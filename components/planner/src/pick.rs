@@ -1239,7 +1239,8 @@ impl PickPlanner {
         let mut above = Vec::new();
         let mut taller = Vec::new();
         let mut lower = Vec::new();
-        // The face's boxes for the wall estimate (see `wall_top` below).
+        // The face's boxes up to the whole largest footprint from the grasp (the lift guard's
+        // and the wall estimate's).
         let mut wall_face = Vec::new();
         let (lo, hi) = match seed {
             None => {
@@ -1300,8 +1301,9 @@ impl PickPlanner {
                 own.extend(flood_fill(&self.boxes, &mut member, vec![i], |b| {
                     on_face(b, [hx, hy])
                 }));
-                // The face for the walls: its boxes on the fitted plane or level with the
-                // seed, as far as a face holding the grasp point can reach (see `wall_top`).
+                // The whole face: its boxes on the fitted plane or level with the seed, as
+                // far as a face holding the grasp point can reach (the lift guard's, and the
+                // wall estimate's, see `wall_top`).
                 let mut in_wall_face = vec![false; self.boxes.len()];
                 in_wall_face[i] = true;
                 wall_face.push(i);
@@ -1356,21 +1358,13 @@ impl PickPlanner {
                 // grasp 15 cm off the centre lifted the parcel into one leaning on it).
                 let guard = p.lift_guard;
                 if guard > 0.0 {
-                    let mut face = own.clone();
-                    let mut in_face = member.clone();
-                    // On the fitted plane or level with the grasped box: a normal fitted
-                    // degrees off leaves the level face's far part out of the plane's
-                    // tolerance, and a neighbour resting there unseen (a grasp 15 cm off a
-                    // level top's centre, fitted 6.7° tilted, lifted the parcel into the one
-                    // lying on its far part 0.31 m up; `kiste bench unload`, seed 10).
-                    face.extend(flood_fill(&self.boxes, &mut in_face, own.clone(), |b| {
-                        on_face(b, [2.0 * hx, 2.0 * hy])
-                            || ((b.max[2] - sb.max[2]).abs() <= tol
-                                && b.max[0] > g.x - 2.0 * hx
-                                && b.min[0] < g.x + 2.0 * hx
-                                && b.max[1] > g.y - 2.0 * hy
-                                && b.min[1] < g.y + 2.0 * hy)
-                    }));
+                    // The face as the wall estimate follows it: on the fitted plane or level
+                    // with the grasped box. A normal fitted degrees off leaves the level
+                    // face's far part out of the plane's tolerance, and a neighbour resting
+                    // there unseen (a grasp 15 cm off a level top's centre, fitted 6.7°
+                    // tilted, lifted the parcel into the one lying on its far part 0.31 m up;
+                    // `kiste bench unload`, seed 10).
+                    let face = &wall_face;
                     let least = p.resting_height.unwrap_or(0.0).max(tol);
                     let close = |a: &CollisionBox, b: &CollisionBox, d: f64| {
                         b.max[0] > a.min[0] - d
