@@ -84,27 +84,6 @@ mod serde_ron_sensor {
     }
 }
 
-/// Suction grasps straight down on a grid over the top face of parcel `index`, at least
-/// `inset` inside its edges (world frame).
-fn grasps_on_top(scene: &Scene, index: usize, inset: f64) -> Vec<Isometry3<f64>> {
-    let parcel = &scene.parcels()[index];
-    let half = parcel.size / 2.0;
-    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-    let mut out = Vec::new();
-    for i in -2..=2 {
-        for j in -2..=2 {
-            let local = Point3::new(
-                (half.x - inset) * i as f64 / 2.0,
-                (half.y - inset) * j as f64 / 2.0,
-                half.z,
-            );
-            let p = parcel.pose * local;
-            out.push(Isometry3::from_parts(Translation3::from(p.coords), down));
-        }
-    }
-    out
-}
-
 #[test]
 fn a_parcel_another_leans_on_is_not_lifted_from_anywhere_on_its_top() {
     let scene_file = "configs/scenes/seed8-leaning-on-far-edge.ron";
@@ -112,7 +91,7 @@ fn a_parcel_another_leans_on_is_not_lifted_from_anywhere_on_its_top() {
     // [4]: [17] leans on its far edge. Wherever on its visible top it is gripped (the
     // part under [17]'s overhang aside), the lift is refused.
     let mut refused = 0;
-    let grasps = grasps_on_top(&scene, 4, 0.06);
+    let grasps = grasps_on_upward_face(&scene, 4, 0.06, 0.0);
     for g in &grasps {
         // The overhang: [17] reaches 4 cm over the edge towards the front wall (-x).
         if g.translation.x < 1.92 {
@@ -129,7 +108,7 @@ fn a_parcel_another_leans_on_is_not_lifted_from_anywhere_on_its_top() {
     assert!(refused >= 15, "{refused} grasps checked");
     // [0] beside it (3 cm away, 4 cm lower), nothing on it or higher beside it: lifted from
     // every grasp point.
-    for g in &grasps_on_top(&scene, 0, 0.06) {
+    for g in &grasps_on_upward_face(&scene, 0, 0.06, 0.0) {
         let estimate = planner.estimate_parcel(g);
         assert!(
             estimate.above.is_empty(),
